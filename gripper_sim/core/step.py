@@ -1,0 +1,431 @@
+"""One time step of the hand and the disk, with contact events located inside the step.
+
+`step(prm, st, cmd)` is the single integrator every consumer calls: the single-trial
+loop, the grid engine and the ROS sim node. `cmd` holds the commanded closing speeds of
+the four joints (rad/s, at most one joint per finger non-zero, as the triggered drive
+does); a joint whose resisting torque would exceed its limit, or that reaches its travel
+limit, stalls for the step (nonbackdrivable, so it holds).
+
+Within a step the routine chosen at its start is integrated (semi-implicit Euler for the
+dynamic routines, exact geometry for the two-contact and carried ones, with the disk
+projected back onto the faces it touches). When a body that was not touching would
+penetrate the disk by the end of the step, the step is cut at the first contact (found by
+bisection to 1e-15 s), the routine is re-chosen there and the rest of the step continues:
+no overlap beyond CONTACT_TOL and no tunnelling (the step also subdivides whenever any
+point could move more than a quarter of the smallest body size).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from .geometry import (
+    CT_GAP,
+    CT_NX,
+    CT_NY,
+    MOT_OMEGA,
+    MOT_OX,
+    MOT_OY,
+    SEG_AX,
+    SEG_AY,
+    SEG_BX,
+    SEG_BY,
+    SEG_RAD,
+    body_motions,
+    body_segments,
+    closest_on_segment,
+    disk_contacts,
+    min_gap,
+    segment_distance,
+)
+from .dynamics import geometric_velocity, joint_efforts, solve_contacts
+from .jit import jit
+from .layout import (
+    BODY_PALM,
+    CONTACT_TOL,
+    N_BODIES,
+    N_ST,
+    P_DT,
+    P_E1,
+    P_E2,
+    P_FIRST_CONTACT,
+    P_I,
+    P_LL,
+    P_LU,
+    P_M,
+    P_PO,
+    P_QMAX,
+    P_R,
+    P_T,
+    ROUTINE_CARRY,
+    ROUTINE_FREE,
+    ROUTINE_JAM,
+    ROUTINE_ONE_SLIP,
+    ROUTINE_ONE_STICK,
+    ROUTINE_PAIR_SLIP,
+    S_CONTACT,
+    S_CP,
+    S_EFF,
+    S_EVENTS,
+    S_FN,
+    S_FRICTION_POWER,
+    S_FT,
+    S_MAXPEN,
+    S_NRM,
+    S_Q,
+    S_QD,
+    S_ROUTINE,
+    S_STALL,
+    S_STEPS,
+    S_T,
+    S_TH,
+    S_VX,
+    S_VY,
+    S_W,
+    S_X,
+    S_Y,
+)
+
+__all__ = ["step", "contacts_now", "MAX_EVENTS"]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+MAX_EVENTS = 12  # contact events located within one step at most
+_BISECTIONS = 48
+
+
+@jit
+def contacts_now(prm: FloatArray, st: FloatArray, seg: FloatArray, ct: FloatArray) -> None:
+    """Geometry of the current state: body segments and disk contacts."""
+    body_segments(prm, st[S_Q : S_Q + 4], seg)
+    disk_contacts(prm, seg, st[S_X], st[S_Y], ct)
+
+
+@jit
+def _upper_clear_of_palm(prm: FloatArray, q: FloatArray, seg: FloatArray, f: int) -> bool:
+    """True if finger f's upper link at coordinates q stays off the palm."""
+    body_segments(prm, q, seg)
+    b = f + 2
+    d = segment_distance(
+        seg[b, SEG_AX],
+        seg[b, SEG_AY],
+        seg[b, SEG_BX],
+        seg[b, SEG_BY],
+        seg[BODY_PALM, SEG_AX],
+        seg[BODY_PALM, SEG_AY],
+        seg[BODY_PALM, SEG_BX],
+        seg[BODY_PALM, SEG_BY],
+    )
+    return d >= seg[b, SEG_RAD] + prm[P_PO]
+
+
+@jit
+def _limit_speeds(
+    prm: FloatArray, st: FloatArray, cmd: FloatArray, qd: FloatArray, seg: FloatArray
+) -> int:
+    """Commanded speeds reduced to respect travel limits; returns the limit-stall mask."""
+    dt = prm[P_DT]
+    stalled = 0
+    for jn in range(4):
+        w = cmd[jn]
+        q = st[S_Q + jn]
+        q_hi = prm[P_QMAX + jn]
+        if w > 0.0 and q + w * dt > q_hi:
+            w = max(0.0, (q_hi - q) / dt)
+            if w == 0.0:
+                stalled |= 1 << jn
+        elif w < 0.0 and q + w * dt < 0.0:
+            w = min(0.0, -q / dt)
+        qd[jn] = w
+    for f in range(2):
+        if qd[f] != 0.0 and qd[f + 2] != 0.0:
+            qd[f + 2] = 0.0  # one actuator per finger: the lower joint wins
+    # an upper link must not swing into the palm: that is a travel limit too
+    q_try = np.empty(4)
+    for f in range(2):
+        u = f + 2
+        if qd[u] > 0.0:
+            for k in range(4):
+                q_try[k] = st[S_Q + k]
+            q_try[u] += qd[u] * dt
+            if not _upper_clear_of_palm(prm, q_try, seg, f):
+                qd[u] = 0.0
+                stalled |= 1 << u
+    return stalled
+
+
+@jit
+def _slip(
+    prm: FloatArray, mot: FloatArray, ct: FloatArray, b: int,
+    x: float, y: float, vx: float, vy: float, w: float,
+) -> float:
+    """Slip speed (m/s) of the disk's rim over body b along t = z x n."""
+    om = mot[b, MOT_OMEGA]
+    vbx = -om * (y - mot[b, MOT_OY])
+    vby = om * (x - mot[b, MOT_OX])
+    return -ct[b, CT_NY] * (vx - vbx) + ct[b, CT_NX] * (vy - vby) - prm[P_R] * (w - om)
+
+
+@jit
+def _advance(
+    prm: FloatArray,
+    st: FloatArray,
+    qd: FloatArray,
+    routine: int,
+    i: int,
+    j: int,
+    ax: float,
+    ay: float,
+    al: float,
+    h: float,
+    seg: FloatArray,
+    mot: FloatArray,
+    ct: FloatArray,
+) -> None:
+    """Integrate the state over h with the routine fixed (links at constant speed)."""
+    for k in range(4):
+        st[S_Q + k] += qd[k] * h
+    st[S_T] += h
+    x = st[S_X]
+    y = st[S_Y]
+    vx = st[S_VX]
+    vy = st[S_VY]
+    w = st[S_W]
+    radius = prm[P_R]
+    if routine == ROUTINE_FREE:
+        nvx = vx + ax * h
+        nvy = vy + ay * h
+        if nvx * vx + nvy * vy <= 0.0:  # friction stops, it never reverses the motion
+            nvx = 0.0
+            nvy = 0.0
+        nw = w + al * h
+        if nw * w <= 0.0:
+            nw = 0.0
+        st[S_VX] = nvx
+        st[S_VY] = nvy
+        st[S_W] = nw
+        st[S_X] = x + nvx * h
+        st[S_Y] = y + nvy * h
+        st[S_TH] += nw * h
+    elif routine == ROUTINE_ONE_STICK or routine == ROUTINE_ONE_SLIP:
+        slip_old = _slip(prm, mot, ct, i, x, y, vx, vy, w)
+        nvx = vx + ax * h
+        nvy = vy + ay * h
+        nw = w + al * h
+        px = x + nvx * h
+        py = y + nvy * h
+        st[S_TH] += nw * h
+        # back onto the face of body i at its new pose
+        body_segments(prm, st[S_Q : S_Q + 4], seg)
+        cx, cy, _ = closest_on_segment(
+            seg[i, SEG_AX], seg[i, SEG_AY], seg[i, SEG_BX], seg[i, SEG_BY], px, py
+        )
+        dx = px - cx
+        dy = py - cy
+        dist = math.hypot(dx, dy)
+        if dist > 0.0:
+            nx = dx / dist
+            ny = dy / dist
+            reach = seg[i, SEG_RAD] + radius
+            px = cx + reach * nx
+            py = cy + reach * ny
+            om = mot[i, MOT_OMEGA]
+            vbx = -om * (py - mot[i, MOT_OY])
+            vby = om * (px - mot[i, MOT_OX])
+            vn = nx * (nvx - vbx) + ny * (nvy - vby)
+            nvx -= vn * nx
+            nvy -= vn * ny
+            # rolling is kept at the velocity level; slip that reverses sticks
+            if prm[P_FIRST_CONTACT] < 0.5:
+                tx = -ny
+                ty = nx
+                slip = tx * (nvx - vbx) + ty * (nvy - vby) - radius * (nw - om)
+                if routine == ROUTINE_ONE_STICK or slip * slip_old <= 0.0:
+                    m = prm[P_M]
+                    inertia = prm[P_I]
+                    p_t = -slip / (1.0 / m + radius * radius / inertia)
+                    nvx += p_t * tx / m
+                    nvy += p_t * ty / m
+                    nw += -radius * p_t / inertia
+        st[S_X] = px
+        st[S_Y] = py
+        st[S_VX] = nvx
+        st[S_VY] = nvy
+        st[S_W] = nw
+    elif routine == ROUTINE_PAIR_SLIP or routine == ROUTINE_CARRY:
+        if routine == ROUTINE_CARRY:
+            om = mot[i, MOT_OMEGA]
+            c = math.cos(om * h)
+            s = math.sin(om * h)
+            rx = x - mot[i, MOT_OX]
+            ry = y - mot[i, MOT_OY]
+            px = mot[i, MOT_OX] + c * rx - s * ry
+            py = mot[i, MOT_OY] + s * rx + c * ry
+            st[S_TH] += om * h
+        else:
+            px = x + vx * h + 0.5 * ax * h * h
+            py = y + vy * h + 0.5 * ay * h * h
+        body_segments(prm, st[S_Q : S_Q + 4], seg)
+        for _ in range(6):  # Newton on both gaps
+            disk_contacts(prm, seg, px, py, ct)
+            gi = ct[i, CT_GAP]
+            gj = ct[j, CT_GAP]
+            a11 = ct[i, CT_NX]
+            a12 = ct[i, CT_NY]
+            a21 = ct[j, CT_NX]
+            a22 = ct[j, CT_NY]
+            det = a11 * a22 - a12 * a21
+            if abs(det) < 1e-12:
+                break
+            dx = (-gi * a22 + a12 * gj) / det
+            dy = (-a11 * gj + a21 * gi) / det
+            px += dx
+            py += dy
+            if abs(dx) + abs(dy) < 1e-15:
+                break
+        disk_contacts(prm, seg, px, py, ct)
+        ok, nvx, nvy = geometric_velocity(mot, ct, i, j, px, py)
+        if not ok:
+            nvx = 0.0
+            nvy = 0.0
+        st[S_X] = px
+        st[S_Y] = py
+        st[S_VX] = nvx
+        st[S_VY] = nvy
+        st[S_W] = mot[i, MOT_OMEGA] if routine == ROUTINE_CARRY else 0.0
+
+
+@jit
+def _substeps(prm: FloatArray, st: FloatArray, qd: FloatArray) -> int:
+    """Sub-steps needed so that nothing moves more than a quarter of the smallest size."""
+    reach = prm[P_LL] + prm[P_LU]
+    speed = math.hypot(st[S_VX], st[S_VY]) + abs(st[S_W]) * prm[P_R]
+    for k in range(4):
+        speed += abs(qd[k]) * reach
+    size = prm[P_R]
+    for idx in (P_E1, P_E2, P_PO):
+        if prm[idx] > 0.0:
+            size = min(size, prm[idx])
+    size = max(size, 0.25 * prm[P_R])
+    move = speed * prm[P_DT]
+    n = 1
+    if move > 0.25 * size:
+        n = int(math.ceil(move / (0.25 * size)))
+    return min(n, 1000)
+
+
+@jit
+def _new_penetration(ct: FloatArray, touching: IntArray) -> bool:
+    """True if a body that was not touching at the start now overlaps the disk."""
+    for b in range(N_BODIES):
+        if touching[b] == 0 and ct[b, CT_GAP] < -0.5 * CONTACT_TOL:
+            return True
+    return False
+
+
+@jit
+def _friction_work(st: FloatArray, st0: FloatArray, fs: FloatArray) -> float:
+    """Work (J) of the surface friction (fs: F_x, F_y, T) over the displacement st0 -> st."""
+    return (
+        fs[0] * (st[S_X] - st0[S_X]) + fs[1] * (st[S_Y] - st0[S_Y]) + fs[2] * (st[S_TH] - st0[S_TH])
+    )
+
+
+@jit
+def step(prm: FloatArray, st: FloatArray, cmd: FloatArray) -> None:
+    """Advance `st` by one time step dt under the joint speed command `cmd` (rad/s)."""
+    seg = np.empty((N_BODIES, 5))
+    mot = np.empty((N_BODIES, 3))
+    ct = np.empty((N_BODIES, 6))
+    qd = np.empty(4)
+    members = np.empty(N_BODIES, dtype=np.int64)
+    touching = np.empty(N_BODIES, dtype=np.int64)
+    joint_of = np.empty(N_BODIES, dtype=np.int64)
+    fn = np.empty(N_BODIES)
+    ft = np.empty(N_BODIES)
+    fs = np.zeros(3)
+    eff = np.zeros(4)
+    st0 = np.empty(N_ST)
+    for b in range(N_BODIES):
+        fn[b] = st[S_FN + b]
+        ft[b] = st[S_FT + b]
+    dt = prm[P_DT]
+    stalled = _limit_speeds(prm, st, cmd, qd, seg)
+    n_sub = _substeps(prm, st, qd)
+    h_sub = dt / n_sub
+    events = 0
+    jammed_any = False
+    routine = 0
+    work = 0.0  # J, work of the surface friction over the step
+    for _sub in range(n_sub):
+        h_left = h_sub
+        while True:
+            contacts_now(prm, st, seg, ct)
+            routine, i, j, ax, ay, al, s_mask, jammed = solve_contacts(
+                prm, st, seg, mot, ct, qd, members, touching, joint_of, fn, ft, fs, eff
+            )
+            stalled |= s_mask
+            jammed_any = jammed_any or jammed
+            st0[:] = st
+            _advance(prm, st, qd, routine, i, j, ax, ay, al, h_left, seg, mot, ct)
+            contacts_now(prm, st, seg, ct)
+            hit = _new_penetration(ct, touching)
+            if hit and events < MAX_EVENTS:
+                lo = 0.0
+                hi = h_left
+                for _ in range(_BISECTIONS):
+                    mid = 0.5 * (lo + hi)
+                    st[:] = st0
+                    _advance(prm, st, qd, routine, i, j, ax, ay, al, mid, seg, mot, ct)
+                    contacts_now(prm, st, seg, ct)
+                    if _new_penetration(ct, touching):
+                        hi = mid
+                    else:
+                        lo = mid
+                st[:] = st0
+                _advance(prm, st, qd, routine, i, j, ax, ay, al, lo, seg, mot, ct)
+                events += 1
+                work += _friction_work(st, st0, fs)
+                h_left -= lo
+                continue
+            work += _friction_work(st, st0, fs)
+            break
+    # ---------------------------------------------------------------- bookkeeping
+    st[S_STEPS] += 1.0
+    st[S_T] = st[S_STEPS] * dt
+    contacts_now(prm, st, seg, ct)
+    body_motions(seg, qd, mot)
+    mask = 0
+    for b in range(N_BODIES):
+        if ct[b, CT_GAP] <= CONTACT_TOL:
+            mask |= 1 << b
+            touching[b] = 1
+        else:
+            touching[b] = 0
+            fn[b] = 0.0
+            ft[b] = 0.0
+    from_forces = np.empty(4)
+    joint_efforts(seg, ct, touching, fn, ft, from_forces)
+    for jn in range(4):
+        e = from_forces[jn]
+        if stalled & (1 << jn):
+            e = max(e, prm[P_T + jn])
+        st[S_EFF + jn] = e
+        st[S_QD + jn] = qd[jn]
+    for b in range(N_BODIES):
+        st[S_FN + b] = fn[b]
+        st[S_FT + b] = ft[b]
+        st[S_CP + 2 * b] = st[S_X] - prm[P_R] * ct[b, CT_NX]
+        st[S_CP + 2 * b + 1] = st[S_Y] - prm[P_R] * ct[b, CT_NY]
+        st[S_NRM + 2 * b] = ct[b, CT_NX]
+        st[S_NRM + 2 * b + 1] = ct[b, CT_NY]
+    st[S_CONTACT] = mask
+    st[S_ROUTINE] = ROUTINE_JAM if jammed_any else routine
+    st[S_STALL] = stalled
+    st[S_EVENTS] = events
+    st[S_MAXPEN] = max(st[S_MAXPEN], -min_gap(ct))
+    st[S_FRICTION_POWER] = work / dt
