@@ -45,6 +45,7 @@ __all__ = [
     "simulate",
     "check_start",
     "contact_bodies",
+    "classify_pose",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -130,6 +131,23 @@ def check_start(inputs: GraspInputs) -> None:
             f"the disk (R = {inputs.R:.4g} m) overlaps a link or the palm by {-gap:.3g} m at "
             "the start; choose a start clear of the hand",
         )
+
+
+def classify_pose(
+    inputs: GraspInputs, q: npt.ArrayLike, x: float, y: float
+) -> tuple[str, str, list[str]]:
+    """(outcome, reason, contact bodies) of a grasp given joint coordinates q (closing,
+    rad) and the object centre (x, y) in m: the same check that ends `simulate()`."""
+    prm = pack_params(inputs)
+    st = initial_state(prm)
+    qa = np.asarray(q, dtype=np.float64)
+    if qa.shape != (4,):
+        raise InputError("q", qa.tolist(), "need the 4 joint coordinates")
+    st[L.S_Q : L.S_Q + 4] = qa
+    st[L.S_X] = x
+    st[L.S_Y] = y
+    outcome, reason, mask = classify(prm, st)
+    return OUTCOMES[int(outcome)], REASONS[int(reason)], contact_bodies(int(mask))
 
 
 @dataclass(frozen=True)
