@@ -1,0 +1,49 @@
+"""`gripper-sim bag-recover SRC [-o DST] [--json]`: rebuild a bag whose recorder was killed.
+
+After SIGKILL (or a crash) a rosbags MCAP bag has no footer and no metadata.yaml, and
+seeking readers reject it. This streams the .mcap, keeps every message of every complete
+chunk and writes them into a new, readable bag. Prints one line: the messages recovered
+per topic, the total and the output path (or a JSON object with --json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ..bagtools import recover_bag
+
+NAME = "bag-recover"
+HELP = "rebuild a readable bag from one whose recorder was killed (only the .mcap left)"
+
+
+def default_output(src: str | Path) -> Path:
+    """SRC + "_recovered", beside SRC (a .mcap file loses its suffix first)."""
+    path = Path(src)
+    if path.suffix == ".mcap" and not path.is_dir():
+        path = path.with_suffix("")
+    return path.with_name(path.name + "_recovered")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("src", metavar="SRC", help="the killed bag directory or its .mcap file")
+    parser.add_argument(
+        "-o",
+        "--output",
+        metavar="DST",
+        default=None,
+        help="new bag directory (default: SRC + '_recovered'); must not exist",
+    )
+    parser.add_argument("--json", action="store_true", help="print the report as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    dst = Path(args.output) if args.output else default_output(args.src)
+    report = recover_bag(args.src, dst)
+    if args.json:
+        print(json.dumps(report.as_dict(), sort_keys=True))
+    else:
+        per_topic = ", ".join(f"{t}: {n}" for t, n in sorted(report.counts.items()))
+        print(f"recovered {report.total} messages ({per_topic}) -> {report.output}")
+    return 0
