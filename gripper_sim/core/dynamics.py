@@ -396,8 +396,9 @@ def _pair(
 ) -> tuple[int, float, float, float, int, int]:
     """Two-body contact (section 2.3): held, carried, jammed in equilibrium, or slipping.
 
-    Returns (routine, ax, ay, alpha, stalled_mask, single_body) where single_body >= 0
-    means the pair fell back to a one-body contact with that body.
+    Returns (routine, ax, ay, alpha, stalled_mask, single_body): when one contact lets
+    go, the routine is the remaining one-contact (or free) routine, already solved, and
+    single_body is the body still touching (-1 if none).
     """
     m = prm[P_M]
     radius = prm[P_R]
@@ -501,8 +502,33 @@ def _pair(
             -1,
         )
     if f_i < 0.0 or f_j < 0.0:
+        # one contact lets go: accept that only if the disk's own motion then really
+        # leaves the released body (its normal acceleration exceeds the body's)
         keep = j if f_i < f_j else i
-        return ROUTINE_ONE_STICK, 0.0, 0.0, 0.0, 0, keep
+        drop = i if keep == j else j
+        fn[drop] = 0.0
+        ft[drop] = 0.0
+        routine, ax1, ay1, al1 = _one_contact(prm, st, mot, ct, keep, fn, ft, fs)
+        released = [drop]
+        if routine == ROUTINE_FREE or routine == ROUTINE_REST:
+            released = [drop, keep]
+        consistent = True
+        for b in released:
+            a_req, _, _, _ = _constraint_accel(mot, ct, b, x, y, st[S_VX], st[S_VY])
+            if ct[b, CT_NX] * ax1 + ct[b, CT_NY] * ay1 < a_req - 1e-9:
+                consistent = False
+        if consistent:
+            single = keep if (routine == ROUTINE_ONE_STICK or routine == ROUTINE_ONE_SLIP) else -1
+            return routine, ax1, ay1, al1, 0, single
+        # otherwise both bodies keep their contact and the tensile force is dropped
+        st[S_VX] = vx
+        st[S_VY] = vy
+        st[S_W] = 0.0
+        fs[0] = fx
+        fs[1] = fy
+        fs[2] = 0.0
+        f_i = max(f_i, 0.0)
+        f_j = max(f_j, 0.0)
     fn[i] = f_i
     ft[i] = ci * f_i
     fn[j] = f_j
@@ -617,19 +643,17 @@ def solve_contacts(
                     prm, st, seg, mot, ct, members, n, oi, oj, qd, joint_of, fn, ft, fs
                 )
                 stalled |= s_mask
-                if single >= 0:
-                    for k in range(n):
-                        b = members[k]
-                        if b != single:
-                            fn[b] = 0.0
-                            ft[b] = 0.0
-                    i = single
-                    routine, ax, ay, al = _one_contact(prm, st, mot, ct, i, fn, ft, fs)
-                    if routine == ROUTINE_FREE or routine == ROUTINE_REST:
-                        i = -1
-                else:
+                if routine == ROUTINE_PAIR_SLIP or routine == ROUTINE_CARRY:
                     i = oi
                     j = oj
+                elif routine == ROUTINE_ONE_STICK or routine == ROUTINE_ONE_SLIP:
+                    i = single
+                for k in range(n):
+                    b = members[k]
+                    if b != i and b != j:
+                        if routine != ROUTINE_JAM and routine != ROUTINE_HELD:
+                            fn[b] = 0.0
+                            ft[b] = 0.0
         if routine == ROUTINE_JAM:
             jammed = True
             continue  # re-solve with the stalled links standing still

@@ -1,15 +1,50 @@
-"""A typed wrapper around numba's njit, so the core keeps its annotations under mypy."""
+"""A typed wrapper around numba's njit, so the core keeps its annotations under mypy.
+
+numba's on-disk cache does not notice when a function that a cached kernel calls
+changes in another module, so the cache lives in a directory keyed by a hash of every
+source file of the core: editing any of them starts a fresh cache.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar, cast
 
 import numba
+from numba.core import config as _numba_config
 
-__all__ = ["jit", "jit_parallel", "prange"]
+__all__ = ["jit", "jit_parallel", "prange", "cache_dir"]
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _source_hash() -> str:
+    h = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for path in sorted(here.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    h.update(numba.__version__.encode())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """Where the compiled kernels of this version of the core are cached."""
+    base = os.environ.get("GRIPPER_SIM_CACHE_DIR")
+    root = Path(base) if base else Path.home() / ".cache" / "gripper_sim" / "numba"
+    return root / _source_hash()
+
+
+if not os.environ.get("NUMBA_CACHE_DIR"):
+    _dir = cache_dir()
+    try:
+        _dir.mkdir(parents=True, exist_ok=True)
+        _numba_config.CACHE_DIR = str(_dir)
+    except OSError:  # read-only home: numba falls back to its default locations
+        pass
 
 
 def jit(func: F) -> F:

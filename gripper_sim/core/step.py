@@ -89,7 +89,7 @@ from .layout import (
     S_Y,
 )
 
-__all__ = ["step", "contacts_now", "MAX_EVENTS"]
+__all__ = ["step", "step_ws", "make_workspace", "Workspace", "contacts_now", "MAX_EVENTS"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -125,7 +125,8 @@ def _upper_clear_of_palm(prm: FloatArray, q: FloatArray, seg: FloatArray, f: int
 
 @jit
 def _limit_speeds(
-    prm: FloatArray, st: FloatArray, cmd: FloatArray, qd: FloatArray, seg: FloatArray
+    prm: FloatArray, st: FloatArray, cmd: FloatArray, qd: FloatArray, seg: FloatArray,
+    q_try: FloatArray,
 ) -> int:
     """Commanded speeds reduced to respect travel limits; returns the limit-stall mask."""
     dt = prm[P_DT]
@@ -145,7 +146,6 @@ def _limit_speeds(
         if qd[f] != 0.0 and qd[f + 2] != 0.0:
             qd[f + 2] = 0.0  # one actuator per finger: the lower joint wins
     # an upper link must not swing into the palm: that is a travel limit too
-    q_try = np.empty(4)
     for f in range(2):
         u = f + 2
         if qd[u] > 0.0:
@@ -197,28 +197,33 @@ def _advance(
     w = st[S_W]
     radius = prm[P_R]
     if routine == ROUTINE_FREE:
-        nvx = vx + ax * h
-        nvy = vy + ay * h
-        if nvx * vx + nvy * vy <= 0.0:  # friction stops, it never reverses the motion
-            nvx = 0.0
-            nvy = 0.0
-        nw = w + al * h
-        if nw * w <= 0.0:
-            nw = 0.0
-        st[S_VX] = nvx
-        st[S_VY] = nvy
-        st[S_W] = nw
-        st[S_X] = x + nvx * h
-        st[S_Y] = y + nvy * h
-        st[S_TH] += nw * h
+        # constant deceleration over h, exact in position; friction stops the motion
+        # within the step rather than reversing it
+        hv = h
+        a_dot_v = ax * vx + ay * vy
+        if a_dot_v < 0.0:
+            hv = min(h, -(vx * vx + vy * vy) / a_dot_v)
+        st[S_X] = x + vx * hv + 0.5 * ax * hv * hv
+        st[S_Y] = y + vy * hv + 0.5 * ay * hv * hv
+        if hv < h:
+            st[S_VX] = 0.0
+            st[S_VY] = 0.0
+        else:
+            st[S_VX] = vx + ax * h
+            st[S_VY] = vy + ay * h
+        hw = h
+        if al * w < 0.0:
+            hw = min(h, -w / al)
+        st[S_TH] += w * hw + 0.5 * al * hw * hw
+        st[S_W] = 0.0 if hw < h else w + al * h
     elif routine == ROUTINE_ONE_STICK or routine == ROUTINE_ONE_SLIP:
         slip_old = _slip(prm, mot, ct, i, x, y, vx, vy, w)
         nvx = vx + ax * h
         nvy = vy + ay * h
         nw = w + al * h
-        px = x + nvx * h
-        py = y + nvy * h
-        st[S_TH] += nw * h
+        px = x + vx * h + 0.5 * ax * h * h
+        py = y + vy * h + 0.5 * ay * h * h
+        st[S_TH] += w * h + 0.5 * al * h * h
         # back onto the face of body i at its new pose
         body_segments(prm, st[S_Q : S_Q + 4], seg)
         cx, cy, _ = closest_on_segment(
@@ -319,10 +324,12 @@ def _substeps(prm: FloatArray, st: FloatArray, qd: FloatArray) -> int:
 
 
 @jit
-def _new_penetration(ct: FloatArray, touching: IntArray) -> bool:
-    """True if a body that was not touching at the start now overlaps the disk."""
+def _new_penetration(ct: FloatArray, gap0: FloatArray) -> bool:
+    """True if some body overlaps the disk by more than half the contact tolerance and
+    deeper than at the start of the interval (projected contacts never do)."""
     for b in range(N_BODIES):
-        if touching[b] == 0 and ct[b, CT_GAP] < -0.5 * CONTACT_TOL:
+        g = ct[b, CT_GAP]
+        if g < -0.5 * CONTACT_TOL and g < gap0[b] - 1e-13:
             return True
     return False
 
@@ -335,26 +342,48 @@ def _friction_work(st: FloatArray, st0: FloatArray, fs: FloatArray) -> float:
     )
 
 
+Workspace = tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray, IntArray,
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+]
+
+
+@jit
+def make_workspace() -> Workspace:
+    """Work arrays for `step_ws`: allocate once per stepping context, reuse every step."""
+    return (
+        np.zeros((N_BODIES, 5)),  # seg
+        np.zeros((N_BODIES, 3)),  # mot
+        np.zeros((N_BODIES, 6)),  # ct
+        np.zeros(4),  # qd
+        np.zeros(N_BODIES, dtype=np.int64),  # members
+        np.zeros(N_BODIES, dtype=np.int64),  # touching
+        np.zeros(N_BODIES, dtype=np.int64),  # joint_of
+        np.zeros(N_BODIES),  # fn
+        np.zeros(N_BODIES),  # ft
+        np.zeros(3),  # fs
+        np.zeros(4),  # eff
+        np.zeros(N_ST),  # st0
+        np.zeros(N_BODIES),  # gap0
+        np.zeros(4),  # q_try
+    )
+
+
 @jit
 def step(prm: FloatArray, st: FloatArray, cmd: FloatArray) -> None:
     """Advance `st` by one time step dt under the joint speed command `cmd` (rad/s)."""
-    seg = np.empty((N_BODIES, 5))
-    mot = np.empty((N_BODIES, 3))
-    ct = np.empty((N_BODIES, 6))
-    qd = np.empty(4)
-    members = np.empty(N_BODIES, dtype=np.int64)
-    touching = np.empty(N_BODIES, dtype=np.int64)
-    joint_of = np.empty(N_BODIES, dtype=np.int64)
-    fn = np.empty(N_BODIES)
-    ft = np.empty(N_BODIES)
-    fs = np.zeros(3)
-    eff = np.zeros(4)
-    st0 = np.empty(N_ST)
+    step_ws(prm, st, cmd, make_workspace())
+
+
+@jit
+def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> None:
+    """`step` with caller-owned work arrays (the allocation-free form the loops use)."""
+    seg, mot, ct, qd, members, touching, joint_of, fn, ft, fs, eff, st0, gap0, q_try = ws
     for b in range(N_BODIES):
         fn[b] = st[S_FN + b]
         ft[b] = st[S_FT + b]
     dt = prm[P_DT]
-    stalled = _limit_speeds(prm, st, cmd, qd, seg)
+    stalled = _limit_speeds(prm, st, cmd, qd, seg, q_try)
     n_sub = _substeps(prm, st, qd)
     h_sub = dt / n_sub
     events = 0
@@ -371,9 +400,11 @@ def step(prm: FloatArray, st: FloatArray, cmd: FloatArray) -> None:
             stalled |= s_mask
             jammed_any = jammed_any or jammed
             st0[:] = st
+            for b in range(N_BODIES):
+                gap0[b] = ct[b, CT_GAP]
             _advance(prm, st, qd, routine, i, j, ax, ay, al, h_left, seg, mot, ct)
             contacts_now(prm, st, seg, ct)
-            hit = _new_penetration(ct, touching)
+            hit = _new_penetration(ct, gap0)
             if hit and events < MAX_EVENTS:
                 lo = 0.0
                 hi = h_left
@@ -382,7 +413,7 @@ def step(prm: FloatArray, st: FloatArray, cmd: FloatArray) -> None:
                     st[:] = st0
                     _advance(prm, st, qd, routine, i, j, ax, ay, al, mid, seg, mot, ct)
                     contacts_now(prm, st, seg, ct)
-                    if _new_penetration(ct, touching):
+                    if _new_penetration(ct, gap0):
                         hi = mid
                     else:
                         lo = mid
@@ -408,10 +439,9 @@ def step(prm: FloatArray, st: FloatArray, cmd: FloatArray) -> None:
             touching[b] = 0
             fn[b] = 0.0
             ft[b] = 0.0
-    from_forces = np.empty(4)
-    joint_efforts(seg, ct, touching, fn, ft, from_forces)
+    joint_efforts(seg, ct, touching, fn, ft, eff)
     for jn in range(4):
-        e = from_forces[jn]
+        e = eff[jn]
         if stalled & (1 << jn):
             e = max(e, prm[P_T + jn])
         st[S_EFF + jn] = e

@@ -1,6 +1,6 @@
 """Trial loops over the one step: a recorded single trial and the parallel grid engine.
 
-Both call `drive.update` then `step.step` once per time step, exactly as the ROS
+Both call `drive.update` then `step.step_ws` once per time step, exactly as the ROS
 controller and sim node do in lockstep, so every consumer gets the same numbers.
 """
 
@@ -52,7 +52,7 @@ from .layout import (
     TERM_RUNNING,
     TERM_TIME_CAP,
 )
-from .step import step
+from .step import make_workspace, step_ws
 
 __all__ = [
     "N_REC",
@@ -166,6 +166,7 @@ def run_trial(prm: FloatArray, rec: FloatArray) -> tuple[int, int, int, int, int
     st = initial_state(prm)
     drv = initial_drive()
     cmd = np.zeros(4)
+    ws = make_workspace()
     record = rec.shape[0] > 0
     if record:
         rec[0, :N_ST] = st
@@ -181,7 +182,7 @@ def run_trial(prm: FloatArray, rec: FloatArray) -> tuple[int, int, int, int, int
         if k >= n_max:
             term = TERM_TIME_CAP
             break
-        step(prm, st, cmd)
+        step_ws(prm, st, cmd, ws)
         k += 1
         if record and k < rec.shape[0]:
             rec[k, :N_ST] = st
