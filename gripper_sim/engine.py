@@ -46,6 +46,7 @@ __all__ = [
     "check_start",
     "contact_bodies",
     "classify_pose",
+    "routine_names",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -155,7 +156,7 @@ class RoutineLogEntry:
     """One line of the routine log (section 3): from `t` on, `routine` ran with `contacts`."""
 
     t: float  # s
-    routine: str
+    routine: str  # the routines that ran in the step, joined by "+"
     contacts: tuple[str, ...]
     phases: tuple[str, str]
 
@@ -238,21 +239,27 @@ class Trial:
         }
 
 
+def routine_names(mask: int) -> str:
+    """The routines of a step's routine bit mask, in the order of section 3's program."""
+    names = [ROUTINES[r] for r in sorted(ROUTINES) if int(mask) & (1 << r)]
+    return "+".join(names) if names else ROUTINES[L.ROUTINE_REST]
+
+
 def _routine_log(
     t: FloatArray,
-    routine: npt.NDArray[np.int64],
+    routines: npt.NDArray[np.int64],
     contact: npt.NDArray[np.int64],
     phase: npt.NDArray[np.int64],
 ) -> tuple[RoutineLogEntry, ...]:
     log: list[RoutineLogEntry] = []
     key_prev: tuple[int, int, int, int] | None = None
     for k in range(1, len(t)):
-        key = (int(routine[k]), int(contact[k]), int(phase[k, 0]), int(phase[k, 1]))
+        key = (int(routines[k]), int(contact[k]), int(phase[k, 0]), int(phase[k, 1]))
         if key != key_prev:
             log.append(
                 RoutineLogEntry(
                     t=float(t[k - 1]),
-                    routine=ROUTINES[key[0]],
+                    routine=routine_names(key[0]),
                     contacts=tuple(contact_bodies(key[1])),
                     phases=(PHASES[key[2]], PHASES[key[3]]),
                 )
@@ -307,7 +314,7 @@ def simulate(inputs: GraspInputs | None = None, **changes: Any) -> Trial:
         final_contact=int(mask),
         max_penetration=float(st[-1, L.S_MAXPEN]),
         steps=int(steps),
-        routine_log=_routine_log(t, routine, contact, phase),
+        routine_log=_routine_log(t, st[:, L.S_ROUTINE_MASK].astype(np.int64), contact, phase),
     )
 
 

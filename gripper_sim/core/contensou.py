@@ -66,8 +66,13 @@ def friction_ratios(u: float) -> tuple[float, float]:
         f = _FOUR_3PI / u * ((1.0 + u2) * ee - (1.0 - u2) * kk)
         m = _FOUR_9PI * ((4.0 - 2.0 * u2) * ee - (1.0 - u2) * kk)
         return f, m
-    if u > 1.0e4:  # asymptotic forms, exact to < 1e-12 here
-        return 1.0 - 1.0 / (8.0 * u * u), 1.0 / (4.0 * u)
+    if u >= 10.0:
+        # large-u series: the closed forms cancel catastrophically (relative error
+        # ~1e-16 u^4 in M); the series is exact to < 1e-10 from u = 10 on
+        x = 1.0 / (u * u)
+        f = 1.0 - x * (0.125 + x * (1.0 / 64.0 + x * (5.0 / 1024.0)))
+        m = 0.25 / u * (1.0 + x * (1.0 / 12.0 + x * (3.0 / 128.0 + x * (5.0 / 512.0))))
+        return f, m
     k = 1.0 / u
     kk, ee = ellipke(k)
     u2 = u * u

@@ -597,7 +597,17 @@ def solve_contacts(
     ax = 0.0
     ay = 0.0
     al = 0.0
+    vx0 = st[S_VX]
+    vy0 = st[S_VY]
+    w0 = st[S_W]
     for _attempt in range(6):
+        # each attempt starts from the velocities the step began with (a drive that
+        # stalls leaves nothing of the motion it would have imposed), except after a jam:
+        # the disk has stopped between the stalled links (impact inertia neglected)
+        if not jammed:
+            st[S_VX] = vx0
+            st[S_VY] = vy0
+            st[S_W] = w0
         body_motions(seg, qd, mot)
         driving_joints(qd, joint_of)
         n = active_contacts(st, mot, ct, members, touching)

@@ -55,7 +55,8 @@ S_EVENTS = 52  # number of contact events located inside the last step
 S_MAXPEN = 53  # m, largest penetration seen at the end of any step so far (>= 0)
 S_FRICTION_POWER = 54  # W, power of the surface friction in the last step (<= 0)
 S_STEPS = 55  # number of steps taken
-N_ST = 56
+S_ROUTINE_MASK = 56  # bit mask of every routine that ran within the last step
+N_ST = 57
 
 # ---------------------------------------------------------------- drive array `drv`
 D_PHASE = 0  # phase of finger 1 and finger 2 at 0..1 (PHASE_*)

@@ -78,6 +78,7 @@ from .layout import (
     S_Q,
     S_QD,
     S_ROUTINE,
+    S_ROUTINE_MASK,
     S_STALL,
     S_STEPS,
     S_T,
@@ -108,6 +109,11 @@ def contacts_now(prm: FloatArray, st: FloatArray, seg: FloatArray, ct: FloatArra
 @jit
 def _upper_clear_of_palm(prm: FloatArray, q: FloatArray, seg: FloatArray, f: int) -> bool:
     """True if finger f's upper link at coordinates q stays off the palm."""
+    clearance = (prm[P_E1] if f == 0 else prm[P_E2]) + prm[P_PO]
+    y_root = prm[P_LL] * math.sin(q[f])
+    y_tip = y_root + prm[P_LU] * math.sin(q[f] + q[f + 2])
+    if y_root >= clearance and y_tip >= clearance:  # above the palm's reach: clear
+        return True
     body_segments(prm, q, seg)
     b = f + 2
     d = segment_distance(
@@ -324,6 +330,31 @@ def _substeps(prm: FloatArray, st: FloatArray, qd: FloatArray) -> int:
 
 
 @jit
+def _geometry(
+    prm: FloatArray, st: FloatArray, seg: FloatArray, ct: FloatArray, key: FloatArray,
+    force: bool = False,
+) -> None:
+    """Bring seg/ct up to date with st, skipping the work when they already describe it."""
+    if (
+        not force
+        and key[0] == st[S_Q]
+        and key[1] == st[S_Q + 1]
+        and key[2] == st[S_Q + 2]
+        and key[3] == st[S_Q + 3]
+        and key[4] == st[S_X]
+        and key[5] == st[S_Y]
+    ):
+        return
+    contacts_now(prm, st, seg, ct)
+    key[0] = st[S_Q]
+    key[1] = st[S_Q + 1]
+    key[2] = st[S_Q + 2]
+    key[3] = st[S_Q + 3]
+    key[4] = st[S_X]
+    key[5] = st[S_Y]
+
+
+@jit
 def _new_penetration(ct: FloatArray, gap0: FloatArray) -> bool:
     """True if some body overlaps the disk by more than half the contact tolerance and
     deeper than at the start of the interval (projected contacts never do)."""
@@ -345,6 +376,7 @@ def _friction_work(st: FloatArray, st0: FloatArray, fs: FloatArray) -> float:
 Workspace = tuple[
     FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray, IntArray,
     FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+    FloatArray,
 ]
 
 
@@ -366,6 +398,7 @@ def make_workspace() -> Workspace:
         np.zeros(N_ST),  # st0
         np.zeros(N_BODIES),  # gap0
         np.zeros(4),  # q_try
+        np.full(6, np.nan),  # geometry key: (q, x, y) that seg/ct describe
     )
 
 
@@ -378,7 +411,7 @@ def step(prm: FloatArray, st: FloatArray, cmd: FloatArray) -> None:
 @jit
 def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> None:
     """`step` with caller-owned work arrays (the allocation-free form the loops use)."""
-    seg, mot, ct, qd, members, touching, joint_of, fn, ft, fs, eff, st0, gap0, q_try = ws
+    seg, mot, ct, qd, members, touching, joint_of, fn, ft, fs, eff, st0, gap0, q_try, key = ws
     for b in range(N_BODIES):
         fn[b] = st[S_FN + b]
         ft[b] = st[S_FT + b]
@@ -389,21 +422,25 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
     events = 0
     jammed_any = False
     routine = 0
+    routines = 0
     work = 0.0  # J, work of the surface friction over the step
     for _sub in range(n_sub):
         h_left = h_sub
         while True:
-            contacts_now(prm, st, seg, ct)
+            _geometry(prm, st, seg, ct, key)
             routine, i, j, ax, ay, al, s_mask, jammed = solve_contacts(
                 prm, st, seg, mot, ct, qd, members, touching, joint_of, fn, ft, fs, eff
             )
             stalled |= s_mask
             jammed_any = jammed_any or jammed
+            routines |= 1 << routine
+            if jammed:
+                routines |= 1 << ROUTINE_JAM
             st0[:] = st
             for b in range(N_BODIES):
                 gap0[b] = ct[b, CT_GAP]
             _advance(prm, st, qd, routine, i, j, ax, ay, al, h_left, seg, mot, ct)
-            contacts_now(prm, st, seg, ct)
+            _geometry(prm, st, seg, ct, key, True)
             hit = _new_penetration(ct, gap0)
             if hit and events < MAX_EVENTS:
                 lo = 0.0
@@ -419,6 +456,7 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
                         lo = mid
                 st[:] = st0
                 _advance(prm, st, qd, routine, i, j, ax, ay, al, lo, seg, mot, ct)
+                key[0] = np.nan  # seg/ct no longer describe st
                 events += 1
                 work += _friction_work(st, st0, fs)
                 h_left -= lo
@@ -428,7 +466,7 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
     # ---------------------------------------------------------------- bookkeeping
     st[S_STEPS] += 1.0
     st[S_T] = st[S_STEPS] * dt
-    contacts_now(prm, st, seg, ct)
+    _geometry(prm, st, seg, ct, key)
     body_motions(seg, qd, mot)
     mask = 0
     for b in range(N_BODIES):
@@ -455,6 +493,7 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
         st[S_NRM + 2 * b + 1] = ct[b, CT_NY]
     st[S_CONTACT] = mask
     st[S_ROUTINE] = ROUTINE_JAM if jammed_any else routine
+    st[S_ROUTINE_MASK] = routines
     st[S_STALL] = stalled
     st[S_EVENTS] = events
     st[S_MAXPEN] = max(st[S_MAXPEN], -min_gap(ct))
