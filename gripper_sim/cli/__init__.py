@@ -18,6 +18,7 @@ __all__ = ["main", "SUBCOMMANDS"]
 #: Modules (relative to this package) that provide a subcommand, in help order.
 SUBCOMMANDS: tuple[str, ...] = (
     "simulate",
+    "sgr",
     "bag_recover",
 )
 
