@@ -80,6 +80,7 @@ IntArray = npt.NDArray[np.int64]
 SEPARATION_SPEED = 1.0e-9  # m/s: a contact opening faster than this is not a constraint
 SLIP_SPEED = 1.0e-7  # m/s: relative tangential speed below which a contact may stick
 DUPLICATE_NORMAL = 1.0e-6  # two contacts with normals this close act as one
+LEVER_TOL = 1.0e-9  # m: a contact force with a shorter lever cannot load a joint
 
 
 @jit
@@ -327,17 +328,33 @@ def _jam(
     those that load their joints to the limit (the paper's switch-over point).
     """
     stalled = 0
-    for k in range(n):
-        b = members[k]
-        jn = joint_of[b]
-        if jn < 0:
+    for jn in range(4):
+        if qd[jn] == 0.0:
             continue
-        nx = ct[b, CT_NX]
-        ny = ct[b, CT_NY]
-        lever = joint_torque(seg, jn, ct[b, CT_PX], ct[b, CT_PY], nx, ny)
-        if lever > 0.0:
-            fn[b] = prm[P_T + jn] / lever
-            ft[b] = 0.0
+        # of this joint's contacts, the one with the longest lever carries the stall
+        # torque (the split among several is statically indeterminate); only a link whose
+        # motion pushes into the disk stalls: one that merely turns its rounded joint end
+        # against it (lever ~ 0) or moves away keeps going
+        best = -1
+        best_lever = LEVER_TOL
+        for k in range(n):
+            b = members[k]
+            if joint_of[b] != jn:
+                continue
+            lever = joint_torque(seg, jn, ct[b, CT_PX], ct[b, CT_PY], ct[b, CT_NX], ct[b, CT_NY])
+            if qd[jn] < 0.0:
+                lever = -lever
+            if lever > best_lever:
+                best_lever = lever
+                best = b
+        if best < 0:
+            continue
+        for k in range(n):
+            b = members[k]
+            if joint_of[b] == jn:
+                fn[b] = 0.0
+                ft[b] = 0.0
+        fn[best] = prm[P_T + jn] / best_lever
         qd[jn] = 0.0
         stalled |= 1 << jn
     st[S_VX] = 0.0
@@ -620,6 +637,7 @@ def solve_contacts(
         ax = 0.0
         ay = 0.0
         al = 0.0
+        s_mask = 0
         if n == 0:
             routine, ax, ay, al = _free(prm, st, fs)
         elif n == 1:
@@ -647,7 +665,8 @@ def solve_contacts(
                 routine = ROUTINE_HELD
             elif closure:
                 routine = ROUTINE_JAM
-                stalled |= _jam(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs)
+                s_mask = _jam(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs)
+                stalled |= s_mask
             else:
                 routine, ax, ay, al, s_mask, single = _pair(
                     prm, st, seg, mot, ct, members, n, oi, oj, qd, joint_of, fn, ft, fs
@@ -666,7 +685,9 @@ def solve_contacts(
                             ft[b] = 0.0
         if routine == ROUTINE_JAM:
             jammed = True
-            continue  # re-solve with the stalled links standing still
+            if s_mask != 0:
+                continue  # re-solve with the stalled links standing still
+            break
         # a drive whose resisting torque would exceed its limit stalls
         joint_efforts(seg, ct, touching, fn, ft, eff)
         over = False

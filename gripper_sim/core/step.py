@@ -107,26 +107,42 @@ def contacts_now(prm: FloatArray, st: FloatArray, seg: FloatArray, ct: FloatArra
 
 
 @jit
-def _upper_clear_of_palm(prm: FloatArray, q: FloatArray, seg: FloatArray, f: int) -> bool:
-    """True if finger f's upper link at coordinates q stays off the palm."""
-    clearance = (prm[P_E1] if f == 0 else prm[P_E2]) + prm[P_PO]
-    y_root = prm[P_LL] * math.sin(q[f])
-    y_tip = y_root + prm[P_LU] * math.sin(q[f] + q[f + 2])
-    if y_root >= clearance and y_tip >= clearance:  # above the palm's reach: clear
+def _finger_pose_allowed(prm: FloatArray, q: FloatArray, seg: FloatArray, f: int) -> bool:
+    """Finger f at joint coordinates q keeps its links off the palm and its upper link
+    off its own lower link (travel limits of the real mechanism; the links of different
+    fingers may overlap, section 5)."""
+    e = prm[P_E1] if f == 0 else prm[P_E2]
+    clearance = e + prm[P_PO]
+    y_mid = prm[P_LL] * math.sin(q[f])
+    y_tip = y_mid + prm[P_LU] * math.sin(q[f] + q[f + 2])
+    near_palm = y_mid < clearance or y_tip < clearance
+    folded = q[f + 2] > 0.5 * math.pi
+    if not near_palm and not folded:
         return True
     body_segments(prm, q, seg)
-    b = f + 2
-    d = segment_distance(
-        seg[b, SEG_AX],
-        seg[b, SEG_AY],
-        seg[b, SEG_BX],
-        seg[b, SEG_BY],
-        seg[BODY_PALM, SEG_AX],
-        seg[BODY_PALM, SEG_AY],
-        seg[BODY_PALM, SEG_BX],
-        seg[BODY_PALM, SEG_BY],
-    )
-    return d >= seg[b, SEG_RAD] + prm[P_PO]
+    lower = f
+    upper = f + 2
+    palm_ax = seg[BODY_PALM, SEG_AX]
+    palm_bx = seg[BODY_PALM, SEG_BX]
+    if near_palm:
+        d = segment_distance(
+            seg[upper, SEG_AX], seg[upper, SEG_AY], seg[upper, SEG_BX], seg[upper, SEG_BY],
+            palm_ax, 0.0, palm_bx, 0.0,
+        )
+        if d < clearance:
+            return False
+        if q[f] > 0.5 * math.pi:  # the lower link's tip swinging over the palm
+            cx, cy, _ = closest_on_segment(palm_ax, 0.0, palm_bx, 0.0, seg[lower, SEG_BX], seg[lower, SEG_BY])
+            if math.hypot(seg[lower, SEG_BX] - cx, seg[lower, SEG_BY] - cy) < clearance:
+                return False
+    if folded:
+        cx, cy, _ = closest_on_segment(
+            seg[lower, SEG_AX], seg[lower, SEG_AY], seg[lower, SEG_BX], seg[lower, SEG_BY],
+            seg[upper, SEG_BX], seg[upper, SEG_BY],
+        )
+        if math.hypot(seg[upper, SEG_BX] - cx, seg[upper, SEG_BY] - cy) < 2.0 * e:
+            return False
+    return True
 
 
 @jit
@@ -151,16 +167,19 @@ def _limit_speeds(
     for f in range(2):
         if qd[f] != 0.0 and qd[f + 2] != 0.0:
             qd[f + 2] = 0.0  # one actuator per finger: the lower joint wins
-    # an upper link must not swing into the palm: that is a travel limit too
-    for f in range(2):
-        u = f + 2
-        if qd[u] > 0.0:
+    # links must not swing into the palm or fold onto their own finger: travel limits too
+    for jn in range(4):
+        if qd[jn] > 0.0:
+            f = jn % 2
             for k in range(4):
                 q_try[k] = st[S_Q + k]
-            q_try[u] += qd[u] * dt
-            if not _upper_clear_of_palm(prm, q_try, seg, f):
-                qd[u] = 0.0
-                stalled |= 1 << u
+            q_try[jn] += qd[jn] * dt
+            if not _finger_pose_allowed(prm, q_try, seg, f):
+                for k in range(4):
+                    q_try[k] = st[S_Q + k]
+                if _finger_pose_allowed(prm, q_try, seg, f):
+                    qd[jn] = 0.0
+                    stalled |= 1 << jn
     return stalled
 
 
