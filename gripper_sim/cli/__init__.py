@@ -17,6 +17,7 @@ __all__ = ["main", "SUBCOMMANDS"]
 
 #: Modules (relative to this package) that provide a subcommand, in help order.
 SUBCOMMANDS: tuple[str, ...] = (
+    "demo",
     "simulate",
     "sgr",
     "bag_recover",

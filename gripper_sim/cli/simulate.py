@@ -50,7 +50,7 @@ if TYPE_CHECKING:
 NAME = "simulate"
 HELP = "Simulate one grasp; write its time series (CSV) and pictures (PNG)."
 
-__all__ = ["NAME", "HELP", "add_arguments", "run", "build_inputs", "outcome_line"]
+__all__ = ["NAME", "HELP", "add_arguments", "run", "build_inputs", "outcome_line", "write_trial_outputs"]
 
 #: Output files by key, in writing order (pictures only without --no-plots).
 FILE_NAMES: dict[str, str] = {
@@ -360,7 +360,7 @@ def _check_out(out: Path) -> None:
                 raise InputError("--out", str(out), f"{out / name} is a directory")
 
 
-def _write_all(trial: Trial, out: Path, plots: bool) -> dict[str, str]:
+def write_trial_outputs(trial: Trial, out: Path, plots: bool) -> dict[str, str]:
     """Write this run's files into a fresh directory next to `out`, then move them into
     place; on any failure the temporary directory is removed and `out` is untouched."""
     from ..timeseries import write_trial_csv
@@ -420,7 +420,7 @@ def run(args: argparse.Namespace) -> int:
             ) from None
         raise
     try:
-        files = _write_all(trial, out, plots=not args.no_plots)
+        files = write_trial_outputs(trial, out, plots=not args.no_plots)
     except OSError as exc:
         raise GripperSimError(f"cannot write the results to {out}: {exc}") from None
     try:
