@@ -7,6 +7,7 @@ __all__ = [
     "InputError",
     "SimulationError",
     "BagError",
+    "RosError",
 ]
 
 
@@ -33,3 +34,7 @@ class SimulationError(GripperSimError, RuntimeError):
 
 class BagError(GripperSimError, OSError):
     """A bag cannot be written, read or recovered."""
+
+
+class RosError(GripperSimError, RuntimeError):
+    """A ROS 2 exchange failed: a node or service is missing, a call timed out or was refused."""

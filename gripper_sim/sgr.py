@@ -68,10 +68,8 @@ def grid_starts(inputs: GraspInputs, step: float | None = None) -> GridSpec:
     if not math.isfinite(d) or d <= 0.0:
         raise InputError("grid_step", step, "must be a positive length in m")
     if d > r:
-        raise InputError(
-            "grid_step", step, f"must not exceed the workspace radius S/2 = {r:.4g} m"
-        )
-    n = int(math.ceil(r / d))
+        raise InputError("grid_step", step, f"must not exceed the workspace radius S/2 = {r:.4g} m")
+    n = math.ceil(r / d)
     if (2 * n) * n > 4_000_000:
         raise InputError("grid_step", step, "gives more than 4 million starts; use a larger step")
     i = np.arange(-n, n)
@@ -105,8 +103,7 @@ class SGRResult:
     @property
     def counts(self) -> dict[str, int]:
         return {
-            name: int(np.count_nonzero(self.outcome == code))
-            for code, name in OUTCOMES.items()
+            name: int(np.count_nonzero(self.outcome == code)) for code, name in OUTCOMES.items()
         }
 
     @property
@@ -138,8 +135,17 @@ class SGRResult:
         with p.open("w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh)
             w.writerow(
-                ["x_i_m", "y_i_m", "outcome", "reason", "time_s", "x_final_m", "y_final_m",
-                 "theta_final_rad", "contacts"]
+                [
+                    "x_i_m",
+                    "y_i_m",
+                    "outcome",
+                    "reason",
+                    "time_s",
+                    "x_final_m",
+                    "y_final_m",
+                    "theta_final_rad",
+                    "contacts",
+                ]
             )
             for k in range(self.grid.n):
                 w.writerow(
@@ -194,14 +200,18 @@ def sgr_from_outcomes(
     """
     grid = grid_starts(inputs, step)
     codes = {name: code for code, name in OUTCOMES.items()}
-    index = {(round(float(a) / grid.step * 2), round(float(b) / grid.step * 2)): k
-             for k, (a, b) in enumerate(zip(grid.x, grid.y, strict=True))}
+    index = {
+        (round(float(a) / grid.step * 2), round(float(b) / grid.step * 2)): k
+        for k, (a, b) in enumerate(zip(grid.x, grid.y, strict=True))
+    }
     outcome = np.full(grid.n, -1, dtype=np.int64)
     tt = np.zeros(grid.n)
     for k, (a, b, o) in enumerate(zip(x, y, outcomes, strict=True)):
         key = (round(float(a) / grid.step * 2), round(float(b) / grid.step * 2))
         if key not in index:
-            raise InputError("start", (a, b), f"is not a cell centre of the grid of step {grid.step:g} m")
+            raise InputError(
+                "start", (a, b), f"is not a cell centre of the grid of step {grid.step:g} m"
+            )
         if o not in codes:
             raise InputError("outcome", o, f"must be one of {', '.join(OUTCOME_NAMES)}")
         outcome[index[key]] = codes[o]
@@ -212,7 +222,7 @@ def sgr_from_outcomes(
         from .core.trial import initial_state, start_clearance
 
         prm = pack_params(inputs)
-        for k in missing:
+        for k in missing.tolist():
             p = prm.copy()
             p[L.P_X0] = grid.x[k]
             p[L.P_Y0] = grid.y[k]
@@ -220,8 +230,10 @@ def sgr_from_outcomes(
                 outcome[k] = L.OUTCOME_INTERFERING
             else:
                 raise InputError(
-                    "bags", f"{missing.size} starts", "the grid is incomplete: no outcome for "
-                    f"the start ({grid.x[k]:.4g}, {grid.y[k]:.4g}) m"
+                    "bags",
+                    f"{missing.size} starts",
+                    "the grid is incomplete: no outcome for "
+                    f"the start ({grid.x[k]:.4g}, {grid.y[k]:.4g}) m",
                 )
     return SGRResult(
         inputs=inputs,
@@ -236,7 +248,9 @@ def sgr_from_outcomes(
     )
 
 
-def q_grasp(radii_over_s: Sequence[float], sgr_values: Sequence[float]) -> tuple[float, float, float]:
+def q_grasp(
+    radii_over_s: Sequence[float], sgr_values: Sequence[float]
+) -> tuple[float, float, float]:
     """Grasping ability Q_grasp = pi Delta R / S (Eq. 22) from a radius sweep.
 
     Delta R is the span of radii with SGR > 0 (R_min to R_max of the sweep's positive

@@ -63,8 +63,12 @@ def plot_sgr_map(result: SGRResult, path: str | Path, title: str | None = None) 
         code = int(result.outcome[k])
         ax.add_patch(
             Rectangle(
-                (result.grid.x[k] * MM - d / 2, result.grid.y[k] * MM - d / 2), d, d,
-                fc=OUTCOME_COLOURS[code], ec="none", zorder=1,
+                (result.grid.x[k] * MM - d / 2, result.grid.y[k] * MM - d / 2),
+                d,
+                d,
+                fc=OUTCOME_COLOURS[code],
+                ec="none",
+                zorder=1,
             )
         )
     draw_open_hand(ax, result)
@@ -84,8 +88,12 @@ def plot_sgr_map(result: SGRResult, path: str | Path, title: str | None = None) 
         fontsize=10,
     )
     counts = result.counts
-    names = {L.OUTCOME_ENVELOPING: "enveloping", L.OUTCOME_NON_ENVELOPING: "non_enveloping",
-             L.OUTCOME_FAILED: "failed", L.OUTCOME_INTERFERING: "interfering"}
+    names = {
+        L.OUTCOME_ENVELOPING: "enveloping",
+        L.OUTCOME_NON_ENVELOPING: "non_enveloping",
+        L.OUTCOME_FAILED: "failed",
+        L.OUTCOME_INTERFERING: "interfering",
+    }
     handles = [
         Patch(fc=OUTCOME_COLOURS[c], ec="none", label=f"{OUTCOME_LABELS[c]}: {counts[names[c]]}")
         for c in OUTCOME_COLOURS
@@ -114,8 +122,15 @@ def plot_sweep(
     ax = fig.add_subplot(1, 1, 1)
     ax.plot(v, s, "o-", color="#2b8a3e", label="SGR")
     k = int(np.nanargmax(s)) if np.any(np.isfinite(s)) else 0
-    ax.plot([v[k]], [s[k]], marker="*", ms=14, color="#c92a2a", zorder=5,
-            label=f"peak SGR {s[k]:.3f} at {name} = {v[k]:.4g}{unit}")
+    ax.plot(
+        [v[k]],
+        [s[k]],
+        marker="*",
+        ms=14,
+        color="#c92a2a",
+        zorder=5,
+        label=f"peak SGR {s[k]:.3f} at {name} = {v[k]:.4g}{unit}",
+    )
     ax.set_xlabel(f"{name}{' [' + unit.strip() + ']' if unit.strip() else ''}")
     ax.set_ylabel("SGR")
     ax.grid(alpha=0.3)

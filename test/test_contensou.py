@@ -57,7 +57,9 @@ def test_high_precision_reference(u: float) -> None:
     kk = mpmath.ellipk(k2)
     ee = mpmath.ellipe(k2)
     f_ref = 4 / (3 * mpmath.pi) * ((1 + uu**2) * ee - (uu**2 - 1) * kk)
-    m_ref = 4 / (9 * mpmath.pi) * (2 * uu * (2 - uu**2) * ee + (2 * uu**2 - 3) * (uu**2 - 1) * kk / uu)
+    m_ref = (
+        4 / (9 * mpmath.pi) * (2 * uu * (2 - uu**2) * ee + (2 * uu**2 - 3) * (uu**2 - 1) * kk / uu)
+    )
     f, m = friction_ratios(u)
     assert f == pytest.approx(float(f_ref), rel=1e-10)
     assert m == pytest.approx(float(m_ref), rel=1e-9)

@@ -26,14 +26,25 @@ def _link_frame(tr):  # type: ignore[no-untyped-def]
 
 
 @pytest.mark.parametrize("omega", [1.0, 0.3])
-@pytest.mark.parametrize(("first_contact", "rate"), [("impulse", R + 2 * E / 3), ("paper", R + 2 * E)])
-def test_one_link_push_without_surface_friction(omega: float, first_contact: str, rate: float) -> None:
+@pytest.mark.parametrize(
+    ("first_contact", "rate"), [("impulse", R + 2 * E / 3), ("paper", R + 2 * E)]
+)
+def test_one_link_push_without_surface_friction(
+    omega: float, first_contact: str, rate: float
+) -> None:
     """mu_S = 0, rolling on link A: Eqs. 7-8 give l'' = (2/3) l in the link angle, so
     l = l0 cosh(k a) + (l'0/k) sinh(k a), k = sqrt(2/3), whatever omega is; l'0 = R + 2E/3
     after the derived jump, R + 2E with Eqs. 9-10 as printed."""
     tr = simulate(
-        x_i=0.12, y_i=0.06, mu_S=0.0, mu_L=2.0, first_contact=first_contact,
-        omega_A=omega, omega_B=omega, omega_C=omega, omega_D=omega,
+        x_i=0.12,
+        y_i=0.06,
+        mu_S=0.0,
+        mu_L=2.0,
+        first_contact=first_contact,
+        omega_A=omega,
+        omega_B=omega,
+        omega_C=omega,
+        omega_D=omega,
     )
     a, along, off = _link_frame(tr)
     i0 = int(np.argmax(tr.contact > 0))

@@ -30,9 +30,18 @@ def hands_and_starts(draw: st.DrawFn) -> GraspInputs:
     angle = draw(st.floats(0.05, math.pi - 0.05))
     try:
         inputs = GraspInputs.normalised(
-            S=s, L_r=l_r, E_over_S=e_over_s, P_over_S=p_over_s, R_over_S=r_over_s, F_r=f_r,
-            omega=omega, mu_L=mu_l, mu_S=mu_s, t_max=8.0,
-            x_i=radius * math.cos(angle), y_i=radius * math.sin(angle),
+            S=s,
+            L_r=l_r,
+            E_over_S=e_over_s,
+            P_over_S=p_over_s,
+            R_over_S=r_over_s,
+            F_r=f_r,
+            omega=omega,
+            mu_L=mu_l,
+            mu_S=mu_s,
+            t_max=8.0,
+            x_i=radius * math.cos(angle),
+            y_i=radius * math.sin(angle),
         )
         check_start(inputs)
     except InputError:
@@ -42,7 +51,9 @@ def hands_and_starts(draw: st.DrawFn) -> GraspInputs:
 
 
 @settings(
-    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much],
+    max_examples=60,
+    deadline=None,
+    suppress_health_check=[HealthCheck.filter_too_much],
     derandomize=True,
 )
 @given(hands_and_starts())

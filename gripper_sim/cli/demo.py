@@ -29,10 +29,19 @@ DEMO_STARTS: tuple[tuple[str, float, float], ...] = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default="results/demo", metavar="DIR",
-                        help="output directory (default results/demo)")
-    parser.add_argument("--grid-step", type=float, default=None, metavar="DELTA",
-                        help="SGR grid step in m (default 0.0125 S = 5 mm)")
+    parser.add_argument(
+        "--out",
+        default="results/demo",
+        metavar="DIR",
+        help="output directory (default results/demo)",
+    )
+    parser.add_argument(
+        "--grid-step",
+        type=float,
+        default=None,
+        metavar="DELTA",
+        help="SGR grid step in m (default 0.0125 S = 5 mm)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 

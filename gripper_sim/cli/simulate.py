@@ -50,7 +50,15 @@ if TYPE_CHECKING:
 NAME = "simulate"
 HELP = "Simulate one grasp; write its time series (CSV) and pictures (PNG)."
 
-__all__ = ["NAME", "HELP", "add_arguments", "run", "build_inputs", "outcome_line", "write_trial_outputs"]
+__all__ = [
+    "NAME",
+    "HELP",
+    "add_arguments",
+    "run",
+    "build_inputs",
+    "outcome_line",
+    "write_trial_outputs",
+]
 
 #: Output files by key, in writing order (pictures only without --no-plots).
 FILE_NAMES: dict[str, str] = {

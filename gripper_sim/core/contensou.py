@@ -124,10 +124,12 @@ def surface_friction(
 def force_ratio_array(u: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Vectorised F / (mu N) for tests and plots."""
     arr = np.asarray(u, dtype=np.float64)
-    return np.vectorize(force_ratio, otypes=[np.float64])(arr)
+    out: npt.NDArray[np.float64] = np.vectorize(force_ratio, otypes=[np.float64])(arr)
+    return out
 
 
 def torque_ratio_array(u: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Vectorised M / (mu N R) for tests and plots."""
     arr = np.asarray(u, dtype=np.float64)
-    return np.vectorize(torque_ratio, otypes=[np.float64])(arr)
+    out: npt.NDArray[np.float64] = np.vectorize(torque_ratio, otypes=[np.float64])(arr)
+    return out

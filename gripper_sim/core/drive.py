@@ -26,7 +26,9 @@ TORQUE_RTOL = 1e-9  # an effort within this fraction below its limit counts as r
 @jit
 def reached(prm: FloatArray, joint: int, q: float, effort: float) -> bool:
     """True once `joint` has reached its torque threshold/limit or its travel limit."""
-    return effort >= prm[P_T + joint] * (1.0 - TORQUE_RTOL) or q >= prm[P_QMAX + joint] - 1e-12
+    return bool(
+        effort >= prm[P_T + joint] * (1.0 - TORQUE_RTOL) or q >= prm[P_QMAX + joint] - 1e-12
+    )
 
 
 @jit

@@ -206,9 +206,9 @@ def disk_contacts(prm: FloatArray, seg: FloatArray, px: float, py: float, ct: Fl
 @jit
 def min_gap(ct: FloatArray) -> float:
     """Smallest gap over all bodies, m (negative = overlap)."""
-    g = ct[0, CT_GAP]
+    g = float(ct[0, CT_GAP])
     for b in range(1, N_BODIES):
-        g = min(g, ct[b, CT_GAP])
+        g = min(g, float(ct[b, CT_GAP]))
     return g
 
 

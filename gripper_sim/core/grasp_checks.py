@@ -62,7 +62,7 @@ def joint_torque(seg: FloatArray, joint: int, px: float, py: float, fx: float, f
     finger = joint % 2
     ox = seg[joint, SEG_AX]  # lower joint of body `finger`, upper joint at tip of lower link
     oy = seg[joint, SEG_AY]
-    moment = (px - ox) * fy - (py - oy) * fx
+    moment = float((px - ox) * fy - (py - oy) * fx)
     return moment if finger == 0 else -moment
 
 
@@ -116,7 +116,7 @@ def pair_in_equilibrium(
     if f_limit == math.inf:
         return False
     residual = 2.0 * f_limit * (math.sin(0.5 * psi) - mu_l * math.cos(0.5 * psi))
-    return prm[P_MUSS] * prm[P_M] * prm[P_G] >= residual
+    return bool(prm[P_MUSS] * prm[P_M] * prm[P_G] >= residual)
 
 
 @jit

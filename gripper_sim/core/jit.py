@@ -42,7 +42,7 @@ if not os.environ.get("NUMBA_CACHE_DIR"):
     _dir = cache_dir()
     try:
         _dir.mkdir(parents=True, exist_ok=True)
-        _numba_config.CACHE_DIR = str(_dir)
+        _numba_config.CACHE_DIR = str(_dir)  # type: ignore[attr-defined]
     except OSError:  # read-only home: numba falls back to its default locations
         pass
 

@@ -22,6 +22,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from .dynamics import geometric_velocity, joint_efforts, solve_contacts
 from .geometry import (
     CT_GAP,
     CT_NX,
@@ -41,7 +42,6 @@ from .geometry import (
     min_gap,
     segment_distance,
 )
-from .dynamics import geometric_velocity, joint_efforts, solve_contacts
 from .jit import jit
 from .layout import (
     BODY_PALM,
@@ -126,19 +126,31 @@ def _finger_pose_allowed(prm: FloatArray, q: FloatArray, seg: FloatArray, f: int
     palm_bx = seg[BODY_PALM, SEG_BX]
     if near_palm:
         d = segment_distance(
-            seg[upper, SEG_AX], seg[upper, SEG_AY], seg[upper, SEG_BX], seg[upper, SEG_BY],
-            palm_ax, 0.0, palm_bx, 0.0,
+            seg[upper, SEG_AX],
+            seg[upper, SEG_AY],
+            seg[upper, SEG_BX],
+            seg[upper, SEG_BY],
+            palm_ax,
+            0.0,
+            palm_bx,
+            0.0,
         )
         if d < clearance:
             return False
         if q[f] > 0.5 * math.pi:  # the lower link's tip swinging over the palm
-            cx, cy, _ = closest_on_segment(palm_ax, 0.0, palm_bx, 0.0, seg[lower, SEG_BX], seg[lower, SEG_BY])
+            cx, cy, _ = closest_on_segment(
+                palm_ax, 0.0, palm_bx, 0.0, seg[lower, SEG_BX], seg[lower, SEG_BY]
+            )
             if math.hypot(seg[lower, SEG_BX] - cx, seg[lower, SEG_BY] - cy) < clearance:
                 return False
     if folded:
         cx, cy, _ = closest_on_segment(
-            seg[lower, SEG_AX], seg[lower, SEG_AY], seg[lower, SEG_BX], seg[lower, SEG_BY],
-            seg[upper, SEG_BX], seg[upper, SEG_BY],
+            seg[lower, SEG_AX],
+            seg[lower, SEG_AY],
+            seg[lower, SEG_BX],
+            seg[lower, SEG_BY],
+            seg[upper, SEG_BX],
+            seg[upper, SEG_BY],
         )
         if math.hypot(seg[upper, SEG_BX] - cx, seg[upper, SEG_BY] - cy) < 2.0 * e:
             return False
@@ -147,7 +159,11 @@ def _finger_pose_allowed(prm: FloatArray, q: FloatArray, seg: FloatArray, f: int
 
 @jit
 def _limit_speeds(
-    prm: FloatArray, st: FloatArray, cmd: FloatArray, qd: FloatArray, seg: FloatArray,
+    prm: FloatArray,
+    st: FloatArray,
+    cmd: FloatArray,
+    qd: FloatArray,
+    seg: FloatArray,
     q_try: FloatArray,
 ) -> int:
     """Commanded speeds reduced to respect travel limits; returns the limit-stall mask."""
@@ -185,14 +201,21 @@ def _limit_speeds(
 
 @jit
 def _slip(
-    prm: FloatArray, mot: FloatArray, ct: FloatArray, b: int,
-    x: float, y: float, vx: float, vy: float, w: float,
+    prm: FloatArray,
+    mot: FloatArray,
+    ct: FloatArray,
+    b: int,
+    x: float,
+    y: float,
+    vx: float,
+    vy: float,
+    w: float,
 ) -> float:
     """Slip speed (m/s) of the disk's rim over body b along t = z x n."""
     om = mot[b, MOT_OMEGA]
     vbx = -om * (y - mot[b, MOT_OY])
     vby = om * (x - mot[b, MOT_OX])
-    return -ct[b, CT_NY] * (vx - vbx) + ct[b, CT_NX] * (vy - vby) - prm[P_R] * (w - om)
+    return float(-ct[b, CT_NY] * (vx - vbx) + ct[b, CT_NX] * (vy - vby) - prm[P_R] * (w - om))
 
 
 @jit
@@ -350,7 +373,11 @@ def _substeps(prm: FloatArray, st: FloatArray, qd: FloatArray) -> int:
 
 @jit
 def _geometry(
-    prm: FloatArray, st: FloatArray, seg: FloatArray, ct: FloatArray, key: FloatArray,
+    prm: FloatArray,
+    st: FloatArray,
+    seg: FloatArray,
+    ct: FloatArray,
+    key: FloatArray,
     force: bool = False,
 ) -> None:
     """Bring seg/ct up to date with st, skipping the work when they already describe it."""
@@ -387,14 +414,26 @@ def _new_penetration(ct: FloatArray, gap0: FloatArray) -> bool:
 @jit
 def _friction_work(st: FloatArray, st0: FloatArray, fs: FloatArray) -> float:
     """Work (J) of the surface friction (fs: F_x, F_y, T) over the displacement st0 -> st."""
-    return (
+    return float(
         fs[0] * (st[S_X] - st0[S_X]) + fs[1] * (st[S_Y] - st0[S_Y]) + fs[2] * (st[S_TH] - st0[S_TH])
     )
 
 
 Workspace = tuple[
-    FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray, IntArray,
-    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    IntArray,
+    IntArray,
+    IntArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
     FloatArray,
 ]
 

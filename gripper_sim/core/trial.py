@@ -13,7 +13,7 @@ import numpy.typing as npt
 
 from . import drive
 from .dynamics import DUPLICATE_NORMAL
-from .geometry import CT_GAP, CT_NX, CT_NY, disk_contacts, body_segments, min_gap
+from .geometry import CT_GAP, CT_NX, CT_NY, body_segments, disk_contacts, min_gap
 from .grasp_checks import form_closure, pair_in_equilibrium
 from .jit import jit, jit_parallel, prange
 from .layout import (
@@ -105,7 +105,7 @@ def start_clearance(prm: FloatArray, st: FloatArray) -> float:
 @jit
 def outside_workspace(prm: FloatArray, st: FloatArray) -> bool:
     """The disk centre has left the half disc of radius S/2, y >= 0 (Fig. 10)."""
-    return st[S_Y] < 0.0 or math.hypot(st[S_X], st[S_Y]) > prm[P_WS_RADIUS]
+    return bool(st[S_Y] < 0.0 or math.hypot(st[S_X], st[S_Y]) > prm[P_WS_RADIUS])
 
 
 @jit
