@@ -58,6 +58,8 @@ def friction_ratios(u: float) -> tuple[float, float]:
         return 0.0, 2.0 / 3.0
     if u == math.inf:
         return 1.0, 0.0
+    if u < 1e-4:  # small-u series (the closed form divides by u), exact to ~1e-13
+        return u, 2.0 / 3.0 - 0.5 * u * u
     if abs(u - 1.0) < 1e-9:
         return 8.0 / (3.0 * math.pi), 8.0 / (9.0 * math.pi)
     if u < 1.0:
