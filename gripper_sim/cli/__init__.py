@@ -20,6 +20,8 @@ SUBCOMMANDS: tuple[str, ...] = (
     "demo",
     "simulate",
     "sgr",
+    "sweep",
+    "optimize",
     "bag_recover",
 )
 
