@@ -42,7 +42,10 @@ def ellipke(k: float) -> tuple[float, float]:
         a, b = 0.5 * (a + b), math.sqrt(a * b)
         weight *= 2.0
         c2_sum += weight * c * c
-        if abs(c) < 1e-17 * a:
+        # a_(n+1) - b_(n+1) ~ c_n^2 / a: once c_n < 1e-8 a, a has converged to the last
+        # bit and the remaining terms of the sum are below 1e-30 (a tighter test never
+        # triggers: a and b can stay one ulp apart)
+        if abs(c) < 1e-8 * a:
             break
     big_k = math.pi / (2.0 * a)
     return big_k, big_k * (1.0 - c2_sum)

@@ -13,17 +13,17 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from .jit import jit
+from .jit import jit, jit_inline
 from .layout import D_PHASE, P_OMEGA, P_QMAX, P_T, PHASE_LOWER, PHASE_OFF, PHASE_UPPER
 
-__all__ = ["update", "reached", "TORQUE_RTOL"]
+__all__ = ["update", "update_at", "reached", "TORQUE_RTOL"]
 
 FloatArray = npt.NDArray[np.float64]
 
 TORQUE_RTOL = 1e-9  # an effort within this fraction below its limit counts as reaching it
 
 
-@jit
+@jit_inline
 def reached(prm: FloatArray, joint: int, q: float, effort: float) -> bool:
     """True once `joint` has reached its torque threshold/limit or its travel limit."""
     return bool(
@@ -37,13 +37,31 @@ def update(
 ) -> None:
     """Advance each finger's phase from the measured q (rad) and efforts (N m) and write
     the joint speed command (rad/s, closing-positive) for the next step into `cmd`."""
+    update_at(prm, drv, q, 0, effort, 0, cmd)
+
+
+@jit
+def update_at(
+    prm: FloatArray,
+    drv: FloatArray,
+    q_src: FloatArray,
+    q_at: int,
+    eff_src: FloatArray,
+    eff_at: int,
+    cmd: FloatArray,
+) -> None:
+    """`update` reading q = q_src[q_at : q_at + 4] and the efforts likewise (no slices)."""
     for f in range(2):
         lower = f
         upper = f + 2
         phase = int(drv[D_PHASE + f])
-        if phase == PHASE_LOWER and reached(prm, lower, q[lower], effort[lower]):
+        if phase == PHASE_LOWER and reached(
+            prm, lower, q_src[q_at + lower], eff_src[eff_at + lower]
+        ):
             phase = PHASE_UPPER
-        if phase == PHASE_UPPER and reached(prm, upper, q[upper], effort[upper]):
+        if phase == PHASE_UPPER and reached(
+            prm, upper, q_src[q_at + upper], eff_src[eff_at + upper]
+        ):
             phase = PHASE_OFF
         drv[D_PHASE + f] = phase
         cmd[lower] = prm[P_OMEGA + lower] if phase == PHASE_LOWER else 0.0

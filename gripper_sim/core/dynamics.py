@@ -35,7 +35,7 @@ from .geometry import (
     body_velocity,
 )
 from .grasp_checks import form_closure, joint_torque, pair_in_equilibrium
-from .jit import jit
+from .jit import jit, jit_inline
 from .layout import (
     CONTACT_TOL,
     N_BODIES,
@@ -83,7 +83,7 @@ DUPLICATE_NORMAL = 1.0e-6  # two contacts with normals this close act as one
 LEVER_TOL = 1.0e-9  # m: a contact force with a shorter lever cannot load a joint
 
 
-@jit
+@jit_inline
 def driving_joints(qd: FloatArray, joint_of: IntArray) -> None:
     """joint_of[b] = the joint moving body b now (-1: stationary, and for the palm)."""
     for b in range(4):
@@ -193,7 +193,7 @@ def _first_contact_jump(
         st[S_VY] += (p_n * ny + p_t * ty) / m
 
 
-@jit
+@jit_inline
 def _constraint_accel(
     mot: FloatArray, ct: FloatArray, b: int, x: float, y: float, vx: float, vy: float
 ) -> tuple[float, float, float, float]:
@@ -217,14 +217,14 @@ def _constraint_accel(
     return a_n, a_t, vt, nx * rvx + ny * rvy
 
 
-@jit
+@jit_inline
 def _surface(prm: FloatArray, st: FloatArray) -> tuple[float, float, float]:
     return surface_friction(
         st[S_VX], st[S_VY], st[S_W], prm[P_R], prm[P_MUSD] * prm[P_M] * prm[P_G]
     )
 
 
-@jit
+@jit_inline
 def _free(prm: FloatArray, st: FloatArray, fs: FloatArray) -> tuple[int, float, float, float]:
     if math.hypot(st[S_VX], st[S_VY]) < REST_SPEED and abs(st[S_W]) * prm[P_R] < REST_SPEED:
         st[S_VX] = 0.0
@@ -526,11 +526,11 @@ def _pair(
         fn[drop] = 0.0
         ft[drop] = 0.0
         routine, ax1, ay1, al1 = _one_contact(prm, st, mot, ct, keep, fn, ft, fs)
-        released = [drop]
-        if routine == ROUTINE_FREE or routine == ROUTINE_REST:
-            released = [drop, keep]
+        free = routine == ROUTINE_FREE or routine == ROUTINE_REST
         consistent = True
-        for b in released:
+        for b in (drop, keep):
+            if b == keep and not free:
+                continue
             a_req, _, _, _ = _constraint_accel(mot, ct, b, x, y, st[S_VX], st[S_VY])
             if ct[b, CT_NX] * ax1 + ct[b, CT_NY] * ay1 < a_req - 1e-9:
                 consistent = False

@@ -18,7 +18,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from .jit import jit
+from .jit import jit, jit_inline
 from .layout import (
     BODY_A,
     BODY_B,
@@ -51,6 +51,7 @@ __all__ = [
     "CT_PY",
     "CT_KAPPA",
     "body_segments",
+    "body_segments_at",
     "body_motions",
     "closest_on_segment",
     "disk_contacts",
@@ -84,16 +85,26 @@ CT_KAPPA = 5
 @jit
 def body_segments(prm: FloatArray, q: FloatArray, seg: FloatArray) -> None:
     """Fill `seg` (5 x 5) with each body's segment and radius at joint coordinates q."""
+    body_segments_at(prm, q, 0, seg)
+
+
+@jit_inline
+def body_segments_at(prm: FloatArray, src: FloatArray, at: int, seg: FloatArray) -> None:
+    """`body_segments` with q = src[at : at + 4] (no slice on the hot path)."""
+    q0 = src[at]
+    q1 = src[at + 1]
+    q2 = src[at + 2]
+    q3 = src[at + 3]
     half_p = 0.5 * prm[P_P]
     ll = prm[P_LL]
     lu = prm[P_LU]
     # finger 1: A from (P/2, 0) at angle q_A; C at angle q_A + q_C
-    ca = math.cos(q[0])
-    sa = math.sin(q[0])
+    ca = math.cos(q0)
+    sa = math.sin(q0)
     tax = half_p + ll * ca
     tay = ll * sa
-    cc = math.cos(q[0] + q[2])
-    sc = math.sin(q[0] + q[2])
+    cc = math.cos(q0 + q2)
+    sc = math.sin(q0 + q2)
     seg[BODY_A, 0] = half_p
     seg[BODY_A, 1] = 0.0
     seg[BODY_A, 2] = tax
@@ -105,12 +116,12 @@ def body_segments(prm: FloatArray, q: FloatArray, seg: FloatArray) -> None:
     seg[BODY_C, 3] = tay + lu * sc
     seg[BODY_C, 4] = prm[P_E1]
     # finger 2: the mirror image, computed with the same operations and a sign flip
-    cb = math.cos(q[1])
-    sb = math.sin(q[1])
+    cb = math.cos(q1)
+    sb = math.sin(q1)
     tbx = half_p + ll * cb
     tby = ll * sb
-    cd = math.cos(q[1] + q[3])
-    sd = math.sin(q[1] + q[3])
+    cd = math.cos(q1 + q3)
+    sd = math.sin(q1 + q3)
     seg[BODY_B, 0] = -half_p
     seg[BODY_B, 1] = 0.0
     seg[BODY_B, 2] = -tbx
@@ -176,7 +187,7 @@ def closest_on_segment(
     return ax + s * dx, ay + s * dy, s
 
 
-@jit
+@jit_inline
 def disk_contacts(prm: FloatArray, seg: FloatArray, px: float, py: float, ct: FloatArray) -> None:
     """Fill `ct` (5 x 6): gap, normal, rim contact point and end curvature for each body."""
     radius = prm[P_R]
@@ -203,7 +214,7 @@ def disk_contacts(prm: FloatArray, seg: FloatArray, px: float, py: float, ct: Fl
         ct[b, CT_KAPPA] = 1.0 / (r + radius) if ends else 0.0
 
 
-@jit
+@jit_inline
 def min_gap(ct: FloatArray) -> float:
     """Smallest gap over all bodies, m (negative = overlap)."""
     g = float(ct[0, CT_GAP])
@@ -212,7 +223,7 @@ def min_gap(ct: FloatArray) -> float:
     return g
 
 
-@jit
+@jit_inline
 def body_velocity(mot: FloatArray, b: int, x: float, y: float) -> tuple[float, float]:
     """Velocity (m/s) of body b's material point at (x, y)."""
     om = mot[b, MOT_OMEGA]

@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .geometry import CT_NX, CT_NY, CT_PX, CT_PY, SEG_AX, SEG_AY
-from .jit import jit
+from .jit import jit, jit_inline
 from .layout import BODY_PALM, P_G, P_M, P_MULS, P_MUSS, P_T
 
 __all__ = [
@@ -55,7 +55,7 @@ def friction_equilibrium(psi: float, mu_l: float) -> bool:
     return 0.5 * psi <= math.atan(mu_l) + 1e-12
 
 
-@jit
+@jit_inline
 def joint_torque(seg: FloatArray, joint: int, px: float, py: float, fx: float, fy: float) -> float:
     """Closing-positive resisting torque (N m) at `joint` from force (fx, fy) on the object
     applied at (px, py) by a link that this joint carries."""
@@ -125,26 +125,31 @@ def form_closure(ct: FloatArray, members: IntArray, n: int) -> tuple[bool, int, 
 
     Closure holds when n >= 3 and every pair of angularly adjacent normals is less than
     pi apart. Returns (closure, outer_i, outer_j): the outer pair bounds the largest gap.
+    Sorts `members[:n]` by normal angle in place.
     """
     if n < 2:
         return False, -1, -1
-    ang = np.empty(n)
-    for k in range(n):
+    # insertion sort of members[:n] by normal angle, in place (n <= 5, no allocation)
+    for k in range(1, n):
         b = members[k]
-        ang[k] = math.atan2(ct[b, CT_NY], ct[b, CT_NX])
-    order = np.argsort(ang)
+        a_b = math.atan2(ct[b, CT_NY], ct[b, CT_NX])
+        m = k - 1
+        while m >= 0 and math.atan2(ct[members[m], CT_NY], ct[members[m], CT_NX]) > a_b:
+            members[m + 1] = members[m]
+            m -= 1
+        members[m + 1] = b
     best_gap = -1.0
     oi = -1
     oj = -1
     for k in range(n):
-        a = order[k]
-        c = order[(k + 1) % n]
-        gap = ang[c] - ang[a]
+        a = members[k]
+        c = members[(k + 1) % n]
+        gap = math.atan2(ct[c, CT_NY], ct[c, CT_NX]) - math.atan2(ct[a, CT_NY], ct[a, CT_NX])
         if k == n - 1:
             gap += 2.0 * math.pi
         if gap > best_gap:
             best_gap = gap
-            oi = members[a]
-            oj = members[c]
+            oi = a
+            oj = c
     closure = n >= 3 and best_gap < math.pi - 1e-9
     return closure, oi, oj

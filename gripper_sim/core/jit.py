@@ -16,7 +16,7 @@ from typing import Any, TypeVar, cast
 import numba
 from numba.core import config as _numba_config
 
-__all__ = ["jit", "jit_parallel", "prange", "cache_dir"]
+__all__ = ["jit", "jit_inline", "jit_alloc", "jit_parallel", "prange", "cache_dir"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -48,12 +48,27 @@ if not os.environ.get("NUMBA_CACHE_DIR"):
 
 
 def jit(func: F) -> F:
-    """Compile `func` in nopython mode, cached on disk, no fastmath (bit-reproducible)."""
+    """Compile a kernel: nopython, cached on disk, no fastmath (bit-reproducible), and
+    without numba's reference counting (`_nrt=False`): kernels only work on arrays their
+    caller owns and allocate nothing, and the atomic reference counts of array arguments
+    were a third of the step's time."""
+    return cast(F, numba.njit(cache=True, fastmath=False, nogil=True, _nrt=False)(func))
+
+
+def jit_inline(func: F) -> F:
+    """Like `jit`, inlined into its callers at numba IR level (tiny helpers)."""
+    return cast(
+        F, numba.njit(cache=True, fastmath=False, nogil=True, _nrt=False, inline="always")(func)
+    )
+
+
+def jit_alloc(func: F) -> F:
+    """Like `jit` but with numba's runtime, for the few functions that allocate arrays."""
     return cast(F, numba.njit(cache=True, fastmath=False, nogil=True)(func))
 
 
 def jit_parallel(func: F) -> F:
-    """Like `jit`, with `prange` loops run on every core."""
+    """Like `jit_alloc`, with `prange` loops run on every core."""
     return cast(F, numba.njit(cache=True, fastmath=False, nogil=True, parallel=True)(func))
 
 

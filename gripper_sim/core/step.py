@@ -37,12 +37,13 @@ from .geometry import (
     SEG_RAD,
     body_motions,
     body_segments,
+    body_segments_at,
     closest_on_segment,
     disk_contacts,
     min_gap,
     segment_distance,
 )
-from .jit import jit
+from .jit import jit, jit_alloc, jit_inline
 from .layout import (
     BODY_PALM,
     CONTACT_TOL,
@@ -99,10 +100,10 @@ MAX_EVENTS = 12  # contact events located within one step at most
 _BISECTIONS = 48
 
 
-@jit
+@jit_inline
 def contacts_now(prm: FloatArray, st: FloatArray, seg: FloatArray, ct: FloatArray) -> None:
     """Geometry of the current state: body segments and disk contacts."""
-    body_segments(prm, st[S_Q : S_Q + 4], seg)
+    body_segments_at(prm, st, S_Q, seg)
     disk_contacts(prm, seg, st[S_X], st[S_Y], ct)
 
 
@@ -199,7 +200,7 @@ def _limit_speeds(
     return stalled
 
 
-@jit
+@jit_inline
 def _slip(
     prm: FloatArray,
     mot: FloatArray,
@@ -273,7 +274,7 @@ def _advance(
         py = y + vy * h + 0.5 * ay * h * h
         st[S_TH] += w * h + 0.5 * al * h * h
         # back onto the face of body i at its new pose
-        body_segments(prm, st[S_Q : S_Q + 4], seg)
+        body_segments_at(prm, st, S_Q, seg)
         cx, cy, _ = closest_on_segment(
             seg[i, SEG_AX], seg[i, SEG_AY], seg[i, SEG_BX], seg[i, SEG_BY], px, py
         )
@@ -322,7 +323,7 @@ def _advance(
         else:
             px = x + vx * h + 0.5 * ax * h * h
             py = y + vy * h + 0.5 * ay * h * h
-        body_segments(prm, st[S_Q : S_Q + 4], seg)
+        body_segments_at(prm, st, S_Q, seg)
         for _ in range(6):  # Newton on both gaps
             disk_contacts(prm, seg, px, py, ct)
             gi = ct[i, CT_GAP]
@@ -371,7 +372,7 @@ def _substeps(prm: FloatArray, st: FloatArray, qd: FloatArray) -> int:
     return min(n, 1000)
 
 
-@jit
+@jit_inline
 def _geometry(
     prm: FloatArray,
     st: FloatArray,
@@ -400,7 +401,14 @@ def _geometry(
     key[5] = st[S_Y]
 
 
-@jit
+@jit_inline
+def _copy(src: FloatArray, dst: FloatArray) -> None:
+    """dst[:] = src (element by element: no runtime needed)."""
+    for k in range(src.shape[0]):
+        dst[k] = src[k]
+
+
+@jit_inline
 def _new_penetration(ct: FloatArray, gap0: FloatArray) -> bool:
     """True if some body overlaps the disk by more than half the contact tolerance and
     deeper than at the start of the interval (projected contacts never do)."""
@@ -411,7 +419,7 @@ def _new_penetration(ct: FloatArray, gap0: FloatArray) -> bool:
     return False
 
 
-@jit
+@jit_inline
 def _friction_work(st: FloatArray, st0: FloatArray, fs: FloatArray) -> float:
     """Work (J) of the surface friction (fs: F_x, F_y, T) over the displacement st0 -> st."""
     return float(
@@ -438,7 +446,7 @@ Workspace = tuple[
 ]
 
 
-@jit
+@jit_alloc
 def make_workspace() -> Workspace:
     """Work arrays for `step_ws`: allocate once per stepping context, reuse every step."""
     return (
@@ -460,7 +468,7 @@ def make_workspace() -> Workspace:
     )
 
 
-@jit
+@jit_alloc
 def step(prm: FloatArray, st: FloatArray, cmd: FloatArray) -> None:
     """Advance `st` by one time step dt under the joint speed command `cmd` (rad/s)."""
     step_ws(prm, st, cmd, make_workspace())
@@ -494,7 +502,7 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
             routines |= 1 << routine
             if jammed:
                 routines |= 1 << ROUTINE_JAM
-            st0[:] = st
+            _copy(st, st0)
             for b in range(N_BODIES):
                 gap0[b] = ct[b, CT_GAP]
             _advance(prm, st, qd, routine, i, j, ax, ay, al, h_left, seg, mot, ct)
@@ -505,14 +513,14 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
                 hi = h_left
                 for _ in range(_BISECTIONS):
                     mid = 0.5 * (lo + hi)
-                    st[:] = st0
+                    _copy(st0, st)
                     _advance(prm, st, qd, routine, i, j, ax, ay, al, mid, seg, mot, ct)
                     contacts_now(prm, st, seg, ct)
                     if _new_penetration(ct, gap0):
                         hi = mid
                     else:
                         lo = mid
-                st[:] = st0
+                _copy(st0, st)
                 _advance(prm, st, qd, routine, i, j, ax, ay, al, lo, seg, mot, ct)
                 key[0] = np.nan  # seg/ct no longer describe st
                 events += 1

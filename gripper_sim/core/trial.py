@@ -13,9 +13,9 @@ import numpy.typing as npt
 
 from . import drive
 from .dynamics import DUPLICATE_NORMAL
-from .geometry import CT_GAP, CT_NX, CT_NY, body_segments, disk_contacts, min_gap
+from .geometry import CT_GAP, CT_NX, CT_NY, body_segments_at, disk_contacts, min_gap
 from .grasp_checks import form_closure, pair_in_equilibrium
-from .jit import jit, jit_parallel, prange
+from .jit import jit, jit_alloc, jit_parallel, prange
 from .layout import (
     D_PHASE,
     FINAL_CONTACT_TOL,
@@ -72,7 +72,7 @@ IntArray = npt.NDArray[np.int64]
 N_REC = N_ST + N_DRV  # columns of a recorded row: the state, then the drive phases
 
 
-@jit
+@jit_alloc
 def initial_state(prm: FloatArray) -> FloatArray:
     """State at t = 0: the hand open at its initial angles, the disk at rest at (x_i, y_i)."""
     st = np.zeros(N_ST)
@@ -83,7 +83,7 @@ def initial_state(prm: FloatArray) -> FloatArray:
     return st
 
 
-@jit
+@jit_alloc
 def initial_drive() -> FloatArray:
     """Both fingers start by driving their lower joints."""
     drv = np.zeros(N_DRV)
@@ -92,12 +92,12 @@ def initial_drive() -> FloatArray:
     return drv
 
 
-@jit
+@jit_alloc
 def start_clearance(prm: FloatArray, st: FloatArray) -> float:
     """Smallest gap (m) between the disk and any link or the palm; < 0 means overlap."""
     seg = np.empty((N_BODIES, 5))
     ct = np.empty((N_BODIES, 6))
-    body_segments(prm, st[S_Q : S_Q + 4], seg)
+    body_segments_at(prm, st, S_Q, seg)
     disk_contacts(prm, seg, st[S_X], st[S_Y], ct)
     return min_gap(ct)
 
@@ -108,7 +108,7 @@ def outside_workspace(prm: FloatArray, st: FloatArray) -> bool:
     return bool(st[S_Y] < 0.0 or math.hypot(st[S_X], st[S_Y]) > prm[P_WS_RADIUS])
 
 
-@jit
+@jit_alloc
 def classify(prm: FloatArray, st: FloatArray) -> tuple[int, int, int]:
     """(outcome, reason, contact mask) of the grasp in state `st` (section 2.4).
 
@@ -118,7 +118,7 @@ def classify(prm: FloatArray, st: FloatArray) -> tuple[int, int, int]:
     """
     seg = np.empty((N_BODIES, 5))
     ct = np.empty((N_BODIES, 6))
-    body_segments(prm, st[S_Q : S_Q + 4], seg)
+    body_segments_at(prm, st, S_Q, seg)
     disk_contacts(prm, seg, st[S_X], st[S_Y], ct)
     members = np.empty(N_BODIES, dtype=np.int64)
     joint_of = np.empty(N_BODIES, dtype=np.int64)
@@ -156,7 +156,7 @@ def max_steps(prm: FloatArray) -> int:
     return int(math.ceil(prm[P_TMAX] / prm[P_DT] - 1e-9))
 
 
-@jit
+@jit_alloc
 def run_trial(prm: FloatArray, rec: FloatArray) -> tuple[int, int, int, int, int, FloatArray]:
     """Run one trial from the initial state; rows of `rec` (if it has any) get the state
     and drive phases after every step, row 0 the initial state.
@@ -175,7 +175,7 @@ def run_trial(prm: FloatArray, rec: FloatArray) -> tuple[int, int, int, int, int
     k = 0
     term = TERM_RUNNING
     while term == TERM_RUNNING:
-        drive.update(prm, drv, st[S_Q : S_Q + 4], st[S_EFF : S_EFF + 4], cmd)
+        drive.update_at(prm, drv, st, S_Q, st, S_EFF, cmd)
         if drv[D_PHASE] == PHASE_OFF and drv[D_PHASE + 1] == PHASE_OFF:
             term = TERM_MOTORS_OFF
             break
