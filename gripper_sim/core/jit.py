@@ -47,19 +47,21 @@ if not os.environ.get("NUMBA_CACHE_DIR"):
         pass
 
 
+# `_nrt` is a private numba option (absent from its type stubs), hence the Any-typed dict.
+_KERNEL: dict[str, Any] = {"cache": True, "fastmath": False, "nogil": True, "_nrt": False}
+
+
 def jit(func: F) -> F:
     """Compile a kernel: nopython, cached on disk, no fastmath (bit-reproducible), and
     without numba's reference counting (`_nrt=False`): kernels only work on arrays their
     caller owns and allocate nothing, and the atomic reference counts of array arguments
     were a third of the step's time."""
-    return cast(F, numba.njit(cache=True, fastmath=False, nogil=True, _nrt=False)(func))
+    return cast(F, numba.njit(**_KERNEL)(func))
 
 
 def jit_inline(func: F) -> F:
     """Like `jit`, inlined into its callers at numba IR level (tiny helpers)."""
-    return cast(
-        F, numba.njit(cache=True, fastmath=False, nogil=True, _nrt=False, inline="always")(func)
-    )
+    return cast(F, numba.njit(**_KERNEL, inline="always")(func))
 
 
 def jit_alloc(func: F) -> F:
