@@ -737,7 +737,8 @@ class DaskEvaluator:
             by_key[str(fut.key)] = p
             futures.append(fut)
         try:
-            for fut, summary in as_completed(futures, with_results=True):
+            done = as_completed(futures, loop=self.client.loop, with_results=True)
+            for fut, summary in done:
                 if summary.get("model") != model_hash():
                     raise GripperSimError(
                         f"a Dask worker runs another gripper_sim model (source hash "
