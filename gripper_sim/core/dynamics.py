@@ -218,26 +218,34 @@ def _constraint_accel(
 
 
 @jit_inline
-def _surface(prm: FloatArray, st: FloatArray) -> tuple[float, float, float]:
-    return surface_friction(
+def _surface(prm: FloatArray, st: FloatArray, fs: FloatArray) -> tuple[float, float, float]:
+    """Kinetic surface friction at the disk's velocity, also stored in fs (F_x, F_y, T)."""
+    fx, fy, tq = surface_friction(
         st[S_VX], st[S_VY], st[S_W], prm[P_R], prm[P_MUSD] * prm[P_M] * prm[P_G]
     )
+    fs[0] = fx
+    fs[1] = fy
+    fs[2] = tq
+    return fx, fy, tq
+
+
+@jit_inline
+def _stop_disk(st: FloatArray, fs: FloatArray) -> None:
+    """The disk stands still (and the surface friction does no work)."""
+    st[S_VX] = 0.0
+    st[S_VY] = 0.0
+    st[S_W] = 0.0
+    fs[0] = 0.0
+    fs[1] = 0.0
+    fs[2] = 0.0
 
 
 @jit_inline
 def _free(prm: FloatArray, st: FloatArray, fs: FloatArray) -> tuple[int, float, float, float]:
     if math.hypot(st[S_VX], st[S_VY]) < REST_SPEED and abs(st[S_W]) * prm[P_R] < REST_SPEED:
-        st[S_VX] = 0.0
-        st[S_VY] = 0.0
-        st[S_W] = 0.0
-        fs[0] = 0.0
-        fs[1] = 0.0
-        fs[2] = 0.0
+        _stop_disk(st, fs)
         return ROUTINE_REST, 0.0, 0.0, 0.0
-    fx, fy, tq = _surface(prm, st)
-    fs[0] = fx
-    fs[1] = fy
-    fs[2] = tq
+    fx, fy, tq = _surface(prm, st, fs)
     return ROUTINE_FREE, fx / prm[P_M], fy / prm[P_M], tq / prm[P_I]
 
 
@@ -268,17 +276,9 @@ def _one_contact(
         and math.hypot(st[S_VX], st[S_VY]) < REST_SPEED
         and abs(st[S_W]) * radius < REST_SPEED
     ):
-        st[S_VX] = 0.0
-        st[S_VY] = 0.0
-        st[S_W] = 0.0
-        fs[0] = 0.0
-        fs[1] = 0.0
-        fs[2] = 0.0
+        _stop_disk(st, fs)
         return ROUTINE_HELD, 0.0, 0.0, 0.0
-    fx, fy, tq = _surface(prm, st)
-    fs[0] = fx
-    fs[1] = fy
-    fs[2] = tq
+    fx, fy, tq = _surface(prm, st, fs)
     nx = ct[b, CT_NX]
     ny = ct[b, CT_NY]
     tx = -ny
@@ -357,12 +357,7 @@ def _jam(
         fn[best] = prm[P_T + jn] / best_lever
         qd[jn] = 0.0
         stalled |= 1 << jn
-    st[S_VX] = 0.0
-    st[S_VY] = 0.0
-    st[S_W] = 0.0
-    fs[0] = 0.0
-    fs[1] = 0.0
-    fs[2] = 0.0
+    _stop_disk(st, fs)
     return stalled
 
 
@@ -424,12 +419,7 @@ def _pair(
     omi = mot[i, MOT_OMEGA]
     omj = mot[j, MOT_OMEGA]
     if omi == 0.0 and omj == 0.0:
-        st[S_VX] = 0.0
-        st[S_VY] = 0.0
-        st[S_W] = 0.0
-        fs[0] = 0.0
-        fs[1] = 0.0
-        fs[2] = 0.0
+        _stop_disk(st, fs)
         return ROUTINE_HELD, 0.0, 0.0, 0.0, 0, -1
     rigid = omi == omj and mot[i, MOT_OX] == mot[j, MOT_OX] and mot[i, MOT_OY] == mot[j, MOT_OY]
     if not rigid and pair_in_equilibrium(prm, seg, ct, i, j, joint_of):
@@ -481,12 +471,9 @@ def _pair(
             _jam(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs),
             -1,
         )
-    fx, fy, tq = _surface(prm, st)
+    fx, fy, _ = _surface(prm, st, fs)
     if rigid:
-        tq = 0.0
-    fs[0] = fx
-    fs[1] = fy
-    fs[2] = tq
+        fs[2] = 0.0  # carried without spinning relative to the finger
     mu_d = prm[P_MULD]
     ci = 0.0
     cj = 0.0
@@ -656,12 +643,7 @@ def solve_contacts(
                 if mot[members[k], MOT_OMEGA] != 0.0:
                     any_moving = True
             if not any_moving:
-                st[S_VX] = 0.0
-                st[S_VY] = 0.0
-                st[S_W] = 0.0
-                fs[0] = 0.0
-                fs[1] = 0.0
-                fs[2] = 0.0
+                _stop_disk(st, fs)
                 routine = ROUTINE_HELD
             elif closure:
                 routine = ROUTINE_JAM
