@@ -90,7 +90,7 @@ class SGRResult:
     time: FloatArray  # s, time at the end of each trial
     final: FloatArray  # (n, 3): x, y (m), theta (rad)
     contact: npt.NDArray[np.int64]  # final CONTACT bits
-    wall_time: float  # s
+    wall_time: float  # s, the grid's run (compilation excluded)
     steps: int  # trial-steps simulated
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -169,6 +169,8 @@ def compute_sgr(inputs: GraspInputs, step: float | None = None) -> SGRResult:
     grid = grid_starts(inputs, step)
     prm = pack_params(inputs)
     out = np.zeros((grid.n, 9))
+    if grid.n:  # compile (or load from cache) outside the timed run
+        run_grid(prm, grid.x[:1], grid.y[:1], out[:1])
     t0 = time.perf_counter()
     run_grid(prm, grid.x, grid.y, out)
     wall = time.perf_counter() - t0
