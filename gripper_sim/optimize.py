@@ -25,10 +25,11 @@ The optimum is the best evaluation at the requested step; among equal SGRs (a pl
 the one nearest their centroid. Guidelines: the optimum (for L_r also as the link ratio
 L_L:L_U), its position in the range, and trends of SGR (and mean grasp time) with each
 input stated only where a two-sided sign test on adjacent exploration points along that
-input is significant (p < alpha), with the counts and p-value. Where there is no trend
-over the whole range, the two sides of the optimum are tested separately; those tests
-are descriptive (the split point is the maximum found, which favours a rise below it
-and a fall above it), and every statement carries its counts.
+input is significant (p < alpha), with the counts and p-value. A trend over the whole
+range is stated only when the optimum lies at an end of it; for an optimum inside the
+range the two sides are tested separately; those tests are descriptive (the split point
+is the maximum found, which favours a rise below it and a fall above it), and every
+statement carries its counts.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ from .sweep import (
     make_point,
     nice,
     quantity,
+    stale_count,
     to_si,
     write_json_atomic,
 )
@@ -394,14 +396,15 @@ def optimize(
     store_dir: str | Path | None = None,
     resume: bool = True,
     progress: bool | None = None,
-    on_start: Callable[[int, int], None] | None = None,
+    on_start: Callable[[int, int, int], None] | None = None,
 ) -> OptimizeResult:
     """Maximise SGR over the box `bounds` for the hand and object `base`.
 
     Every exploration point is validated (inputs and both grid steps) before any work.
     With `store_dir`, evaluations are stored in <store_dir>/points.jsonl (the sweep
     format) and reused by later runs (resume=False clears them first, after validation).
-    `on_start(n_explore, n_stored)` is called before the first evaluation.
+    `on_start(n_explore, n_stored, n_stale)` is called before the first evaluation
+    (stale: stored evaluations of another model version, never reused).
     """
     st = settings or OptimizeSettings()
     st.check()
@@ -433,7 +436,8 @@ def optimize(
             runner.store = store
             runner.stored = store.load()[0]
         if on_start is not None:
-            on_start(len(lattice), len(runner.stored))
+            stale = stale_count(runner.stored)
+            on_start(len(lattice), len(runner.stored) - stale, stale)
         explored = runner.run([(v, False) for v in lattice], "explore")
         ranked = sorted(
             lattice,
@@ -582,8 +586,9 @@ def design_guidelines(result: OptimizeResult, units: str = "si") -> tuple[Guidel
             ), {"edge": at_edge}))
         up, down, eq = _adjacent(explore, b.name, lambda e: e.sgr)
         p = sign_test(up, down)
-        data = {"up": up, "down": down, "equal": eq, "p": p}
-        if p < st.alpha:
+        data: dict[str, Any] = {"up": up, "down": down, "equal": eq, "p": p}
+        if at_edge and p < st.alpha:
+            # a trend over the whole range is only stated when the optimum is at an end
             verb = "rises" if up > down else "falls"
             out.append(Guideline(b.name, "trend", (
                 f"SGR {verb} as {b.name} grows over the searched range "
@@ -594,21 +599,24 @@ def design_guidelines(result: OptimizeResult, units: str = "si") -> tuple[Guidel
             u2, d2, e2 = _adjacent(explore, b.name, lambda e: e.sgr, "above", v)
             p1, p2 = sign_test(u1, d1), sign_test(u2, d2)
             parts = []
-            if p1 < st.alpha and u1 > d1:
-                parts.append(f"rises up to the optimum ({_counts(u1, d1, e1, p1)})")
-            if p2 < st.alpha and d2 > u2:
-                parts.append(f"falls beyond it ({_counts(u2, d2, e2, p2)})")
-            side = {"below": [u1, d1, e1, p1], "above": [u2, d2, e2, p2]}
+            if p1 < st.alpha:
+                verb = "rises" if u1 > d1 else "falls"
+                parts.append(f"{verb} as {b.name} grows up to the optimum "
+                             f"({_counts(u1, d1, e1, p1)})")
+            if p2 < st.alpha:
+                verb = "falls" if d2 > u2 else "rises"
+                parts.append(f"{verb} beyond it ({_counts(u2, d2, e2, p2)})")
+            data.update(below=[u1, d1, e1, p1], above=[u2, d2, e2, p2])
             if parts:
                 out.append(Guideline(b.name, "trend", (
-                    f"SGR {' and '.join(parts)} along {b.name} ({step_note})."
-                ), {**data, **side}))
+                    f"SGR {' and '.join(parts)} ({step_note})."
+                ), data))
             else:
                 out.append(Guideline(b.name, "trend", (
                     f"No significant trend of SGR with {b.name} at alpha = {st.alpha:g} "
                     f"({_counts(up, down, eq, p)}; below the optimum {u1} up / {d1} down, "
                     f"above it {u2} up / {d2} down; {step_note})."
-                ), {**data, **side}))
+                ), data))
         tu, td, te = _adjacent(explore, b.name, lambda e: e.mean_grasp_time)
         tp = sign_test(tu, td)
         if tp < st.alpha:

@@ -68,6 +68,7 @@ __all__ = [
     "make_point",
     "apply_values",
     "check_axes",
+    "stale_count",
     "model_hash",
     "point_key",
     "PointResult",
@@ -89,6 +90,10 @@ __all__ = [
 #: A swept value: a number (SI), a string (first_contact, torque_reference) or None
 #: (F_r or mass unset).
 Value = float | str | None
+
+#: What a sweep directory held before a run: nothing, this sweep, this sweep computed by
+#: another version of the model, or another sweep.
+Previous = Literal["none", "same", "model", "other"]
 
 #: Environment variable naming a Dask scheduler; `--scheduler` overrides it.
 SCHEDULER_ENV = "GRIPPER_SIM_SCHEDULER"
@@ -770,7 +775,7 @@ class SweepResult:
     reused: int
     computed: int
     damaged_lines: int
-    previous: Literal["none", "same", "other"]  # what the directory held before
+    previous: Previous  # what the directory held before
     executor: str
     wall_time: float  # s
 
@@ -819,9 +824,10 @@ class SweepStart:
     total: int
     reused: int
     damaged_lines: int
-    previous: Literal["none", "same", "other"]
+    previous: Previous
     cleared: bool  # resume=False removed the stored points
     executor: str
+    stale: int  # stored points of another model version (source hash), never reused
 
 
 class DirectoryLock:
@@ -847,12 +853,21 @@ class DirectoryLock:
         os.close(self.fd)
 
 
-def _previous(index: Path, spec: dict[str, Any]) -> Literal["none", "same", "other"]:
+def _previous(index: Path, spec: dict[str, Any]) -> Previous:
     try:
         old = json.loads(index.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return "none"
-    return "same" if old == spec else "other"
+    if old == spec:
+        return "same"
+    if isinstance(old, dict) and {**old, "model": spec["model"]} == spec:
+        return "model"
+    return "other"
+
+
+def stale_count(records: Mapping[str, Mapping[str, Any]]) -> int:
+    """Stored records computed by another version of the model (never reused)."""
+    return sum(1 for r in records.values() if r.get("model") != model_hash())
 
 
 def write_json_atomic(path: Path, doc: Any) -> None:
@@ -907,7 +922,7 @@ def run_sweep(
         reused = len(results)
         if on_start is not None:
             on_start(SweepStart(directory, store.path, len(points), reused, damaged, previous,
-                                not resume, ev.description))
+                                not resume, ev.description, stale_count(stored)))
         bar = tqdm(
             total=len(points), initial=reused, file=sys.stderr, unit="pt",
             desc="sweep", disable=(not sys.stderr.isatty()) if progress is None else not progress,

@@ -59,7 +59,8 @@ def test_finds_a_peak_and_states_the_link_ratio() -> None:
     texts = [g.text for g in res.guidelines]
     assert any("about 2.7:1" in t for t in texts), texts
     trend = next(g for g in res.guidelines if g.kind == "trend")
-    assert "rises up to the optimum" in trend.text and "falls beyond it" in trend.text
+    assert "rises as L_r grows up to the optimum" in trend.text
+    assert "falls beyond it" in trend.text
     assert len(res.evaluations) == res.computed + res.reused
 
 
@@ -134,7 +135,7 @@ def test_cli_optimize(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
     text = capsys.readouterr()
     assert "optimum: L_r = " in text.out and "design guidelines" in text.out
     assert f"{doc['n_evaluations']} reused" in text.out
-    assert "can be reused" in text.err
+    assert "those that match are reused" in text.err
 
 
 @pytest.mark.parametrize(

@@ -235,6 +235,20 @@ def test_changed_base_or_step_recomputes(tmp_path: Path) -> None:
     assert len(c4.calls) == 2 and r4.reused == 0
 
 
+def test_changed_model_source_recomputes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["sweep", "--param", "L_r=0.6,0.7", "--grid-step", "0.04", "--out", str(tmp_path),
+            "--json", "--no-plots"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    monkeypatch.setattr(sw, "model_hash", lambda: "0123456789abcdef")
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["computed"] == 2
+    assert "the model source changed" in cap.err and "2 stored points" in cap.err
+
+
 def test_damaged_last_line_is_skipped(tmp_path: Path) -> None:
     spec = SweepSpec(GraspInputs(), (parse_axis("L_r=0.6,0.7,0.8"),), STEP)
     run_sweep(spec, tmp_path)

@@ -88,8 +88,12 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     evaluator = evaluator_for(args.scheduler, args.task_threads)
 
-    def started(n_explore: int, n_stored: int) -> None:
-        stored = f"; {n_stored} stored evaluations in {out} can be reused" if n_stored else ""
+    def started(n_explore: int, n_stored: int, n_stale: int) -> None:
+        stored = (f"; {n_stored} stored evaluations in {out} (those that match are reused)"
+                  if n_stored else "")
+        if n_stale:
+            stored += (f"; {n_stale} stored evaluations were computed by another version of "
+                       "the model and are not reused")
         print(
             f"optimize: exploring {n_explore} points, then refining ({evaluator.description})"
             + stored, file=sys.stderr, flush=True,

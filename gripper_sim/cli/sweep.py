@@ -137,6 +137,8 @@ def start_message(start: SweepStart, what: str = "sweep") -> str:
     elif start.previous == "same" and start.reused:
         head = f"{what}: resuming the sweep in {where}: {start.reused} of {start.total} points "
         head += "reused; "
+    elif start.previous == "model" and not start.reused:
+        head = f"{what}: the model source changed since the sweep in {where} was computed; "
     elif start.reused:
         head = (
             f"{what}: {where} held another sweep; {start.reused} of its stored points match "
@@ -146,6 +148,9 @@ def start_message(start: SweepStart, what: str = "sweep") -> str:
         head = f"{what}: "
     todo = start.total - start.reused
     msg = f"{head}{todo} of {start.total} points to compute ({start.executor})"
+    if start.stale:
+        msg += (f"; {start.stale} stored points were computed by another version of the "
+                "model and are not reused")
     if start.damaged_lines:
         msg += f"; skipped {start.damaged_lines} damaged line(s) of {start.points_file}"
     return msg
