@@ -209,7 +209,7 @@ DERIVED: dict[str, Quantity] = {
                  "link ratio L_L / (L_L + L_U) at the same S and P",
                  lower=0.0, upper=1.0, upper_open=False, defines="L_r", apply=_apply_L_r),
         Quantity("E_over_S", "derived", "1", ("E_1", "E_2", "P_O"),
-                 "offset E / S, sets E_1 = E_2 = P_O (S kept)",
+                 "offset E / S, the same for both fingers and the palm (S kept)",
                  lower=0.0, lower_open=False, defines="E", apply=_apply_E_over_S),
         Quantity("R_over_S", "derived", "1", ("R",),
                  "object radius R / S", lower=0.0, defines="R", apply=_apply_R_over_S),
