@@ -1,0 +1,106 @@
+"""Deadline pacing of the real-time loop and the record of its tick times.
+
+`sleep_until` sleeps until `SPIN_NS` before the deadline, then busy-waits: a plain sleep
+wakes 50-100 us late and a ROS timer drifts and misses ticks (docs/ROS.md, "sim_node").
+`TickLog` keeps the wall time (time.perf_counter_ns) at which every tick started, for the
+/diagnostics summary and the optional `timing_log` file.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ["SPIN_NS", "LATE_FACTOR", "sleep_until", "TickLog", "period_stats"]
+
+SPIN_NS = 200_000  # busy-wait the last 0.2 ms before a deadline
+#: A tick is late when it starts more than this many nominal periods after the previous one.
+LATE_FACTOR = 1.5
+_CHUNK = 65_536
+
+
+def sleep_until(deadline_ns: int) -> None:
+    """Return at `deadline_ns` (time.perf_counter_ns) or as soon after it as possible."""
+    left = deadline_ns - time.perf_counter_ns()
+    if left > SPIN_NS:
+        time.sleep((left - SPIN_NS) * 1e-9)
+    while time.perf_counter_ns() < deadline_ns:
+        pass
+
+
+def period_stats(starts: npt.NDArray[np.int64], period_ns: int) -> dict[str, float]:
+    """p50/p99/max tick period (ms) and the late fraction of consecutive tick starts."""
+    if starts.size < 2:
+        return {
+            "ticks": float(starts.size),
+            "p50_ms": 0.0,
+            "p99_ms": 0.0,
+            "max_ms": 0.0,
+            "late": 0.0,
+            "late_fraction": 0.0,
+        }
+    periods = np.diff(starts).astype(np.float64)
+    late = int(np.count_nonzero(periods > LATE_FACTOR * period_ns))
+    p50, p99 = np.percentile(periods, [50.0, 99.0])
+    return {
+        "ticks": float(periods.size),
+        "p50_ms": float(p50) * 1e-6,
+        "p99_ms": float(p99) * 1e-6,
+        "max_ms": float(periods.max()) * 1e-6,
+        "late": float(late),
+        "late_fraction": late / periods.size,
+    }
+
+
+class TickLog:
+    """Start times of the real-time ticks; a gap (pause, mode change) splits the record."""
+
+    def __init__(self) -> None:
+        self._chunks: list[npt.NDArray[np.int64]] = []
+        self._buf = np.zeros(_CHUNK, dtype=np.int64)
+        self._n = 0
+        self._gap_after: list[int] = []  # total tick count before each gap
+        self._total = 0
+
+    def add(self, t_ns: int) -> None:
+        self._buf[self._n] = t_ns
+        self._n += 1
+        self._total += 1
+        if self._n == _CHUNK:
+            self._chunks.append(self._buf)
+            self._buf = np.zeros(_CHUNK, dtype=np.int64)
+            self._n = 0
+
+    def gap(self) -> None:
+        """The next tick does not follow the previous one (paused, or not in real time)."""
+        if self._total and (not self._gap_after or self._gap_after[-1] != self._total):
+            self._gap_after.append(self._total)
+
+    @property
+    def total(self) -> int:
+        return self._total
+
+    def starts(self) -> npt.NDArray[np.int64]:
+        return np.concatenate([*self._chunks, self._buf[: self._n]])
+
+    def recent(self, n: int) -> npt.NDArray[np.int64]:
+        """The last `n` tick starts after the latest gap."""
+        since_gap = self._total - (self._gap_after[-1] if self._gap_after else 0)
+        k = min(n, since_gap)
+        if k <= self._n:
+            return self._buf[self._n - k : self._n].copy()
+        return self.starts()[-k:]
+
+    def segments(self) -> list[npt.NDArray[np.int64]]:
+        """The tick starts split at the gaps."""
+        starts = self.starts()
+        edges = [0, *self._gap_after, starts.size]
+        return [starts[a:b] for a, b in itertools.pairwise(edges) if b > a]
+
+    def save(self, path: str | Path) -> None:
+        """Write the tick starts (int64 ns) and the gap positions to a .npz file."""
+        np.savez(Path(path), starts=self.starts(), gaps=np.asarray(self._gap_after, np.int64))
