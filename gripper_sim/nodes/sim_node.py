@@ -1,0 +1,574 @@
+"""`sim_node` (node `gripper_sim`): steps the grasp engine and publishes the hand and disk.
+
+Modes (parameter `mode`): `realtime` steps every dt of wall time (divided by
+`real_time_factor`) in a deadline-paced thread, applying the latest joint command;
+`lockstep` steps a tick only when the command answering that tick's /joint_states has
+arrived, so a trial equals `simulate()` bit for bit. Topics, services and parameters are
+in docs/ROS.md ("sim_node", "Topics and services").
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt8, UInt32
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
+
+from ..core.trial import max_steps
+from ..engine import Engine, pack_params
+from ..errors import InputError
+from ..params import BODY_NAMES, JOINT_NAMES, GraspInputs
+from . import messages as m
+from .pacing import TickLog, period_stats, sleep_until
+from .ros_params import (
+    FIELDS,
+    START_FIELDS,
+    apply_changes,
+    coerce_numbers,
+    declare_grasp_parameters,
+    differing,
+    grasp_inputs,
+    inputs_to_values,
+    refusal,
+)
+from .spin import declare_executor_parameter, run_nodes
+
+__all__ = ["SimNode", "MODES", "READY", "RUNNING", "ENDED", "main"]
+
+MODES = ("realtime", "lockstep")
+READY, RUNNING, ENDED = "ready", "running", "ended"
+#: Behind by more than this many periods, the real-time loop drops ticks instead of
+#: catching up (counted as `resyncs` in /diagnostics).
+RESYNC_PERIODS = 5
+#: lockstep: a state not answered within this time (wall) is published again, same stamp.
+REPUBLISH_S = 0.5
+STATUS_NAME = "gripper_sim: trial"
+LOOP_NAME = "gripper_sim: real-time loop"
+
+
+def _descriptor(description: str, **ranges: Any) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, **ranges)
+
+
+class SimNode(Node):
+    """The simulator: one Engine, its trial state machine, publishers and services."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("gripper_sim", **kwargs)
+        declare_grasp_parameters(self)
+        declare_executor_parameter(self)
+        self.declare_parameter(
+            "with_controller",
+            False,
+            _descriptor(
+                "also run grasp_controller in this process, in the same executor",
+                read_only=True,
+            ),
+        )
+        self.declare_parameter("mode", "realtime", _descriptor("'realtime' or 'lockstep'"))
+        self.declare_parameter(
+            "real_time_factor",
+            1.0,
+            _descriptor(
+                "realtime mode: sim seconds per wall second",
+                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=100.0)],
+            ),
+        )
+        self.declare_parameter(
+            "marker_rate",
+            30.0,
+            _descriptor(
+                "MarkerArray rate on /hand/markers, Hz of sim time (0: off)",
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0)],
+            ),
+        )
+        self.declare_parameter(
+            "step_count",
+            1,
+            _descriptor(
+                "ticks that one ~/step call runs while paused",
+                integer_range=[IntegerRange(from_value=1, to_value=1_000_000)],
+            ),
+        )
+        self.declare_parameter(
+            "contact_topics",
+            True,
+            _descriptor("publish /contact/<body>/wrench and /point every tick"),
+        )
+        self.declare_parameter(
+            "timing_log",
+            "",
+            _descriptor("file (.npz) that receives the real-time tick start times at exit"),
+        )
+        self._inputs = grasp_inputs(self)  # the parameters' values (InputError: exit 2)
+        mode = self._param("mode")
+        if mode not in MODES:
+            raise InputError("mode", mode, "must be 'realtime' or 'lockstep'")
+
+        self._lock = threading.RLock()
+        self._mode: str = mode
+        self._rtf = float(self._param("real_time_factor"))
+        self._marker_period_ns = self._marker_period(float(self._param("marker_rate")))
+        self._contact_topics = bool(self._param("contact_topics"))
+        self._engine = Engine(self._inputs)
+        self._trial_inputs = self._inputs
+        self._msgs = m.StateMessages()
+        self._clock_ns = 0
+        self._trial_id = 0
+        self._state = READY
+        self._termination = "running"
+        self._trial_start_ns = 0
+        self._end_ns = 0
+        self._k = 0
+        self._n_max = 0
+        self._dt_ns = 1
+        self._paused = False
+        self._budget = 0
+        self._cmd: list[float] | None = None
+        self._cmd_ns = -1
+        self._cmd_used = True
+        self._published_ns = -1
+        self._published_wall = 0.0
+        self._next_marker_ns = 0
+        self._status_due = False
+        self._bad_commands = 0
+        self._lockstep_ticks = 0
+        self._resyncs = 0
+        self._ticks = TickLog()
+
+        qos = m.DATA_QOS
+        self._clock_pub = self.create_publisher(Clock, m.CLOCK, qos)
+        self._joints_pub = self.create_publisher(JointState, m.JOINT_STATES, qos)
+        self._pose_pub = self.create_publisher(PoseStamped, m.OBJECT_POSE, qos)
+        self._twist_pub = self.create_publisher(TwistStamped, m.OBJECT_TWIST, qos)
+        self._contact_pub = self.create_publisher(UInt8, m.CONTACT_STATE, qos)
+        self._wrench_pubs = [
+            self.create_publisher(WrenchStamped, m.contact_wrench_topic(b), qos) for b in BODY_NAMES
+        ]
+        self._point_pubs = [
+            self.create_publisher(PointStamped, m.contact_point_topic(b), qos) for b in BODY_NAMES
+        ]
+        self._marker_pub = self.create_publisher(MarkerArray, m.MARKERS, m.latched_qos(1))
+        self._trial_pub = self.create_publisher(UInt32, m.TRIAL_ID, m.latched_qos(1))
+        self._status_pub = self.create_publisher(
+            DiagnosticStatus, m.TRIAL_STATUS, m.latched_qos(10)
+        )
+        self._diag_pub = self.create_publisher(DiagnosticArray, m.DIAGNOSTICS, 10)
+        self.create_subscription(JointState, m.JOINT_COMMANDS, self._on_command, qos)
+
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(Trigger, "~/pause", self._on_pause)
+        self.create_service(Trigger, "~/resume", self._on_resume)
+        self.create_service(Trigger, "~/step", self._on_step)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(0.25, self._republish_if_unanswered)
+
+        self.add_pre_set_parameters_callback(coerce_numbers)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        with self._lock:
+            self._new_trial(self._inputs)
+        self._stopping = threading.Event()
+        self._wake = threading.Event()
+        self._loop = threading.Thread(target=self._realtime_loop, name="realtime", daemon=True)
+        self._loop.start()
+        self.get_logger().info(
+            f"mode {self._mode}, dt {self._trial_inputs.dt} s, trial {self._trial_id} ready "
+            f"at ({self._trial_inputs.x_i}, {self._trial_inputs.y_i})"
+        )
+
+    # ------------------------------------------------------------------ parameters
+    def _param(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    @staticmethod
+    def _marker_period(rate: float) -> int:
+        return round(1e9 / rate) if rate > 0.0 else 0
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        grasp = [p for p in params if p.name in FIELDS]
+        with self._lock:
+            inputs = self._inputs
+            if grasp:
+                moving = [p.name for p in grasp if p.name not in START_FIELDS]
+                if moving and self._state == RUNNING:
+                    return SetParametersResult(
+                        successful=False,
+                        reason=(
+                            f"{moving[0]} cannot change while trial {self._trial_id} is running "
+                            "(only x_i, y_i, mode and rates can); change it after the trial "
+                            "has ended, then call ~/reset"
+                        ),
+                    )
+                try:
+                    inputs = apply_changes(self._inputs, grasp)
+                except InputError as exc:
+                    return refusal(exc)
+            node_values: dict[str, Any] = {}
+            for p in params:
+                if p.name == "mode" and p.value not in MODES:
+                    return SetParametersResult(
+                        successful=False,
+                        reason=f"mode = {p.value!r}: must be 'realtime' or 'lockstep'",
+                    )
+                node_values[p.name] = p.value
+            self._inputs = inputs
+            self._apply_node_parameters(node_values)
+            if grasp:
+                self._publish_status()
+        return SetParametersResult(successful=True)
+
+    def _apply_node_parameters(self, values: dict[str, Any]) -> None:
+        if "real_time_factor" in values:
+            self._rtf = float(values["real_time_factor"])
+        if "marker_rate" in values:
+            self._marker_period_ns = self._marker_period(float(values["marker_rate"]))
+            self._next_marker_ns = self._clock_ns
+        if "contact_topics" in values:
+            self._contact_topics = bool(values["contact_topics"])
+        if "mode" in values and values["mode"] != self._mode:
+            self._mode = str(values["mode"])
+            self._ticks.gap()
+            self.get_logger().info(f"mode {self._mode}")
+            self._publish_status()
+            if self._mode == "lockstep":
+                self._lockstep_try()
+            self._wake.set()
+
+    # ------------------------------------------------------------------ trials
+    def _new_trial(self, inputs: GraspInputs) -> None:
+        """Open hand, disk at (x_i, y_i): trial id + 1, state ready (lock held)."""
+        engine = Engine(inputs)
+        engine.reset()
+        self._engine = engine
+        self._trial_inputs = inputs
+        self._dt_ns = round(inputs.dt * 1e9)
+        self._n_max = int(max_steps(pack_params(inputs)))
+        self._trial_id += 1
+        self._state = READY
+        self._termination = "running"
+        self._k = 0
+        self._end_ns = 0
+        self._trial_start_ns = self._clock_ns + self._dt_ns
+        self._next_marker_ns = self._trial_start_ns
+        self._trial_pub.publish(UInt32(data=self._trial_id))
+        self._publish_status()
+        if self._mode == "lockstep":
+            self._clock_ns = self._trial_start_ns
+            self._publish_state()
+
+    def _advance(self, cmd: list[float]) -> bool:
+        """The trial logic of one tick under `cmd` (the order of run_trial); True if the
+        engine stepped. Lock held."""
+        if self._state == ENDED:  # after the trial the hand may only open (~/open)
+            if max(cmd) > 0.0 or min(cmd) >= 0.0:
+                return False
+            self._engine.step(cmd)
+            return True
+        if not any(cmd):
+            self._end("motors_off")
+            return False
+        if self._k >= self._n_max:
+            self._end("time_cap")
+            return False
+        if self._state == READY:
+            self._state = RUNNING
+            self._publish_status()
+        self._engine.step(cmd)
+        self._k += 1
+        if self._engine.outside_workspace():
+            self._end("left_workspace", after_step=True)
+        return True
+
+    def _end(self, termination: str, *, after_step: bool = False) -> None:
+        self._state = ENDED
+        self._termination = termination
+        self._end_ns = self._clock_ns + (self._dt_ns if after_step else 0)
+        self._status_due = True
+
+    # ------------------------------------------------------------------ publishing
+    def _publish_state(self) -> None:
+        """Publish the engine state stamped with the current clock (lock held)."""
+        t = m.stamp(self._clock_ns)
+        msgs = self._msgs
+        msgs.fill_joints(self._engine, t)
+        self._joints_pub.publish(msgs.joints)  # first: the controller waits for it
+        msgs.fill_others(self._engine, t, contacts=self._contact_topics)
+        self._clock_pub.publish(msgs.clock)
+        self._pose_pub.publish(msgs.pose)
+        self._twist_pub.publish(msgs.twist)
+        self._contact_pub.publish(msgs.contact)
+        if self._contact_topics:
+            for pub, msg in zip(self._wrench_pubs, msgs.wrenches, strict=True):
+                pub.publish(msg)
+            for pub, msg in zip(self._point_pubs, msgs.points, strict=True):
+                pub.publish(msg)
+        if self._marker_period_ns and self._clock_ns >= self._next_marker_ns:
+            self._marker_pub.publish(m.hand_markers(self._trial_inputs, self._engine, t))
+            self._next_marker_ns = self._clock_ns + self._marker_period_ns
+        self._published_ns = self._clock_ns
+        self._published_wall = time.monotonic()
+        if self._status_due:
+            self._publish_status()
+
+    def _publish_status(self) -> None:
+        self._status_due = False
+        engine = self._engine
+        x, y, theta = engine.pose
+        pending = differing(self._inputs, self._trial_inputs)
+        values: dict[str, Any] = {
+            "trial_id": self._trial_id,
+            "state": self._state,
+            "termination": self._termination,
+            "paused": self._paused,
+            "mode": self._mode,
+            "tick": self._k,
+            "t": engine.t,
+            "stamp_ns": self._published_ns,
+            "trial_start_ns": self._trial_start_ns,
+            "end_ns": self._end_ns,
+            "q": engine.q.tolist(),
+            "x": x,
+            "y": y,
+            "theta": theta,
+            "contact": engine.contact,
+            "pending": ",".join(pending),
+        }
+        values.update(inputs_to_values(self._trial_inputs))
+        self._status_pub.publish(m.status(STATUS_NAME, self._state, values))
+
+    def _publish_diagnostics(self) -> None:
+        with self._lock:
+            recent = self._ticks.recent(1001)
+            period = self._period_ns()
+            values: dict[str, Any] = {"mode": self._mode, "trial_id": self._trial_id}
+            values["realtime_ticks"] = self._ticks.total
+            values["lockstep_ticks"] = self._lockstep_ticks
+            values["resyncs"] = self._resyncs
+            values["bad_commands"] = self._bad_commands
+        stats = period_stats(recent, period)
+        for key in ("p50_ms", "p99_ms", "max_ms", "late_fraction"):
+            values[f"period_{key}"] = stats[key]
+        level = DiagnosticStatus.OK
+        if self._mode == "realtime" and stats["late_fraction"] > 0.001:
+            level = DiagnosticStatus.WARN
+        msg = DiagnosticArray(status=[m.status(LOOP_NAME, "last 1000 ticks", values, level)])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(msg)
+
+    # ------------------------------------------------------------------ commands
+    def _on_command(self, msg: JointState) -> None:
+        cmd = self._command_of(msg)
+        if cmd is None:
+            return
+        ns = m.nanoseconds(msg.header.stamp)
+        with self._lock:
+            self._cmd, self._cmd_ns, self._cmd_used = cmd, ns, False
+            if self._mode == "lockstep":
+                self._lockstep_try()
+
+    def _command_of(self, msg: JointState) -> list[float] | None:
+        velocity = list(msg.velocity)
+        names = list(msg.name)
+        if names and names != list(JOINT_NAMES):
+            try:
+                velocity = [velocity[names.index(j)] for j in JOINT_NAMES]
+            except (ValueError, IndexError):
+                velocity = []
+        if len(velocity) != 4 or not all(math.isfinite(v) for v in velocity):
+            self._bad_commands += 1
+            self.get_logger().warning(
+                f"ignoring {m.JOINT_COMMANDS}: need 4 finite velocities for {list(JOINT_NAMES)}",
+                throttle_duration_sec=5.0,
+            )
+            return None
+        return [float(v) for v in velocity]
+
+    def _applicable(self) -> list[float] | None:
+        """The latest command if it belongs to the current trial (lock held)."""
+        if self._cmd is None or self._cmd_ns < self._trial_start_ns:
+            return None
+        return self._cmd
+
+    def _lockstep_try(self) -> None:
+        """Step once if the latest command answers the last published state (lock held)."""
+        cmd = self._applicable()
+        if cmd is None or self._cmd_used or self._cmd_ns != self._published_ns:
+            return
+        if self._paused:
+            if self._budget <= 0:
+                return
+            self._budget -= 1
+        self._cmd_used = True
+        if self._advance(cmd):
+            self._clock_ns += self._dt_ns
+            self._lockstep_ticks += 1
+            self._publish_state()
+        elif self._status_due:
+            self._publish_status()
+
+    def _republish_if_unanswered(self) -> None:
+        with self._lock:
+            waiting = self._mode == "lockstep" and self._state != ENDED and not self._paused
+            unanswered = self._cmd_ns != self._published_ns
+            if waiting and unanswered and time.monotonic() - self._published_wall > REPUBLISH_S:
+                self._publish_state()
+
+    # ------------------------------------------------------------------ real time
+    def _period_ns(self) -> int:
+        return max(1, round(self._trial_inputs.dt * 1e9 / self._rtf))
+
+    def _realtime_tick(self) -> None:
+        """One tick of the real-time loop (lock held)."""
+        if self._paused:
+            if self._budget <= 0:
+                return
+            self._budget -= 1
+        cmd = self._applicable()
+        if cmd is not None:
+            self._advance(cmd)
+        self._clock_ns += self._dt_ns
+        self._publish_state()
+
+    def _realtime_loop(self) -> None:
+        deadline = 0
+        while not self._stopping.is_set():
+            with self._lock:
+                active = self._mode == "realtime" and (not self._paused or self._budget > 0)
+                period = self._period_ns()
+            if not active:
+                with self._lock:
+                    self._ticks.gap()
+                deadline = 0
+                self._wake.wait(0.05)
+                self._wake.clear()
+                continue
+            now = time.perf_counter_ns()
+            if deadline == 0:
+                deadline = now + period
+            elif now - deadline > RESYNC_PERIODS * period:
+                deadline = now
+                self._resyncs += 1
+            sleep_until(deadline)
+            start = time.perf_counter_ns()
+            with self._lock:
+                if self._mode == "realtime":
+                    self._ticks.add(start)
+                    self._realtime_tick()
+            deadline += period
+
+    # ------------------------------------------------------------------ services
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+        with self._lock:
+            if self._state == RUNNING and not self._paused:
+                response.success = False
+                response.message = (
+                    f"trial {self._trial_id} is running: it ends when both motors are off "
+                    "(grasp_controller ~/stop) or the object leaves the workspace; "
+                    "~/pause first to abort it"
+                )
+                return response
+            try:
+                self._new_trial(self._inputs)
+            except InputError as exc:
+                response.success = False
+                response.message = f"{exc.field} = {exc.value!r}: {exc.allowed}"
+                return response
+            x, y = self._trial_inputs.x_i, self._trial_inputs.y_i
+            response.success = True
+            response.message = f"trial {self._trial_id} ready: object at x={x!r} y={y!r} m"
+        return response
+
+    def _on_pause(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+        with self._lock:
+            if self._paused:
+                response.success, response.message = False, "already paused"
+                return response
+            self._paused = True
+            self._budget = 0
+            self._publish_status()
+            response.success, response.message = True, f"paused at t={self._engine.t!r} s"
+        return response
+
+    def _on_resume(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+        with self._lock:
+            if not self._paused:
+                response.success, response.message = False, "not paused"
+                return response
+            self._paused = False
+            self._publish_status()
+            if self._mode == "lockstep":
+                self._lockstep_try()
+            self._wake.set()
+            response.success, response.message = True, "resumed"
+        return response
+
+    def _on_step(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+        with self._lock:
+            if not self._paused:
+                response.success = False
+                response.message = "not paused: ~/step runs ticks only while paused (~/pause)"
+                return response
+            n = int(self._param("step_count"))
+            self._budget += n
+            if self._mode == "lockstep":
+                self._lockstep_try()
+            self._wake.set()
+            response.success = True
+            response.message = f"stepping {n} ticks ({self._budget} to go)"
+        return response
+
+    # ------------------------------------------------------------------ shutdown
+    def close(self) -> None:
+        """Stop the real-time thread and write the timing log if one was asked for."""
+        self._stopping.set()
+        self._wake.set()
+        self._loop.join(timeout=2.0)
+        path = str(self._param("timing_log"))
+        if path:
+            with self._lock:
+                self._ticks.save(path)
+            self.get_logger().info(f"tick times written to {path}")
+
+
+def _nodes() -> list[Node]:
+    """SimNode, and GraspController too when `with_controller` is true."""
+    sim = SimNode()
+    if not sim.get_parameter("with_controller").value:
+        return [sim]
+    from .grasp_controller import GraspController
+
+    try:
+        return [sim, GraspController()]
+    except BaseException:
+        sim.close()
+        sim.destroy_node()
+        raise
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run `gripper_sim` until SIGINT/SIGTERM; the exit status."""
+    sys.setswitchinterval(1e-4)  # the real-time thread gets the GIL within 0.1 ms
+    return run_nodes([_nodes], "gripper_sim", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
