@@ -73,10 +73,15 @@ class NodeProcs:
         self._logs[proc.pid] = log
         return proc
 
-    def node(self, module: str, *params: str, name: str | None = None) -> subprocess.Popen[bytes]:
-        """`python -m gripper_sim.nodes.<module> --ros-args --params-file ... -p ...`."""
+    def node(
+        self, module: str, *params: str, name: str | None = None, params_file: bool = True
+    ) -> subprocess.Popen[bytes]:
+        """`python -m gripper_sim.nodes.<module> --ros-args --params-file ... -p ...`.
+
+        (rcl ignores a `-p` override whose type differs from the params file's value.)"""
         argv = [sys.executable, "-m", f"gripper_sim.nodes.{module}", "--ros-args"]
-        argv += ["--params-file", str(PARAMS)]
+        if params_file:
+            argv += ["--params-file", str(PARAMS)]
         for p in params:
             argv += ["-p", p]
         return self.start(name or module, argv)
