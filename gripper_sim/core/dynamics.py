@@ -39,6 +39,7 @@ from .jit import jit, jit_inline
 from .layout import (
     CONTACT_TOL,
     N_BODIES,
+    P_DT,
     P_FIRST_CONTACT,
     P_G,
     P_I,
@@ -471,7 +472,15 @@ def _pair(
             _jam(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs),
             -1,
         )
-    fx, fy, _ = _surface(prm, st, fs)
+    # the geometric velocity can turn within a step: the sliding friction opposes the
+    # velocity at mid-step (midpoint rule), so it never pushes the disk along
+    half = 0.5 * prm[P_DT]
+    fx, fy, _ = surface_friction(
+        vx + ax * half, vy + ay * half, 0.0, radius, prm[P_MUSD] * m * prm[P_G]
+    )
+    fs[0] = fx
+    fs[1] = fy
+    fs[2] = 0.0
     if rigid:
         fs[2] = 0.0  # carried without spinning relative to the finger
     mu_d = prm[P_MULD]

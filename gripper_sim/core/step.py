@@ -234,8 +234,12 @@ def _advance(
     seg: FloatArray,
     mot: FloatArray,
     ct: FloatArray,
-) -> None:
-    """Integrate the state over h with the routine fixed (links at constant speed)."""
+    fs: FloatArray,
+) -> float:
+    """Integrate the state over h with the routine fixed (links at constant speed).
+
+    Returns the work (J) the surface friction fs (F_x, F_y, T) did over the interval.
+    """
     for k in range(4):
         st[S_Q + k] += qd[k] * h
     st[S_T] += h
@@ -245,6 +249,7 @@ def _advance(
     vy = st[S_VY]
     w = st[S_W]
     radius = prm[P_R]
+    work = 0.0
     if routine == ROUTINE_FREE:
         # constant deceleration over h, exact in position; friction stops the motion
         # within the step rather than reversing it
@@ -265,14 +270,41 @@ def _advance(
             hw = min(h, -w / al)
         st[S_TH] += w * hw + 0.5 * al * hw * hw
         st[S_W] = 0.0 if hw < h else w + al * h
+        work = fs[0] * (st[S_X] - x) + fs[1] * (st[S_Y] - y) + fs[2] * (w * hw + 0.5 * al * hw * hw)
     elif routine == ROUTINE_ONE_STICK or routine == ROUTINE_ONE_SLIP:
         slip_old = _slip(prm, mot, ct, i, x, y, vx, vy, w)
-        nvx = vx + ax * h
-        nvy = vy + ay * h
-        nw = w + al * h
-        px = x + vx * h + 0.5 * ax * h * h
-        py = y + vy * h + 0.5 * ay * h * h
-        st[S_TH] += w * h + 0.5 * al * h * h
+        m = prm[P_M]
+        inertia = prm[P_I]
+        # the surface friction acts until the motion it opposes stops (then it is static
+        # and, with nothing else pushing along it, zero): integrate in two phases
+        hv = h
+        a_dot_v = ax * vx + ay * vy
+        if a_dot_v < 0.0 and fs[0] * vx + fs[1] * vy < 0.0:
+            hv = min(h, -(vx * vx + vy * vy) / a_dot_v)
+        px = x + vx * hv + 0.5 * ax * hv * hv
+        py = y + vy * hv + 0.5 * ay * hv * hv
+        nvx = vx + ax * hv
+        nvy = vy + ay * hv
+        work = fs[0] * (px - x) + fs[1] * (py - y)
+        rest = h - hv
+        if rest > 0.0:
+            bx = ax - fs[0] / m
+            by = ay - fs[1] / m
+            px += nvx * rest + 0.5 * bx * rest * rest
+            py += nvy * rest + 0.5 * by * rest * rest
+            nvx += bx * rest
+            nvy += by * rest
+        hw = h
+        if al * w < 0.0 and fs[2] * w < 0.0:
+            hw = min(h, -w / al)
+        dth = w * hw + 0.5 * al * hw * hw
+        nw = w + al * hw
+        work += fs[2] * dth
+        if h - hw > 0.0:
+            bw = al - fs[2] / inertia
+            dth += nw * (h - hw) + 0.5 * bw * (h - hw) * (h - hw)
+            nw += bw * (h - hw)
+        st[S_TH] += dth
         # back onto the face of body i at its new pose
         body_segments_at(prm, st, S_Q, seg)
         cx, cy, _ = closest_on_segment(
@@ -299,8 +331,6 @@ def _advance(
                 ty = nx
                 slip = tx * (nvx - vbx) + ty * (nvy - vby) - radius * (nw - om)
                 if routine == ROUTINE_ONE_STICK or slip * slip_old <= 0.0:
-                    m = prm[P_M]
-                    inertia = prm[P_I]
                     p_t = -slip / (1.0 / m + radius * radius / inertia)
                     nvx += p_t * tx / m
                     nvy += p_t * ty / m
@@ -351,6 +381,8 @@ def _advance(
         st[S_VX] = nvx
         st[S_VY] = nvy
         st[S_W] = mot[i, MOT_OMEGA] if routine == ROUTINE_CARRY else 0.0
+        work = fs[0] * (px - x) + fs[1] * (py - y)
+    return work
 
 
 @jit
@@ -417,14 +449,6 @@ def _new_penetration(ct: FloatArray, gap0: FloatArray) -> bool:
         if g < -0.5 * CONTACT_TOL and g < gap0[b] - 1e-13:
             return True
     return False
-
-
-@jit_inline
-def _friction_work(st: FloatArray, st0: FloatArray, fs: FloatArray) -> float:
-    """Work (J) of the surface friction (fs: F_x, F_y, T) over the displacement st0 -> st."""
-    return float(
-        fs[0] * (st[S_X] - st0[S_X]) + fs[1] * (st[S_Y] - st0[S_Y]) + fs[2] * (st[S_TH] - st0[S_TH])
-    )
 
 
 Workspace = tuple[
@@ -505,7 +529,7 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
             _copy(st, st0)
             for b in range(N_BODIES):
                 gap0[b] = ct[b, CT_GAP]
-            _advance(prm, st, qd, routine, i, j, ax, ay, al, h_left, seg, mot, ct)
+            step_work = _advance(prm, st, qd, routine, i, j, ax, ay, al, h_left, seg, mot, ct, fs)
             _geometry(prm, st, seg, ct, key, True)
             hit = _new_penetration(ct, gap0)
             if hit and events < MAX_EVENTS:
@@ -514,20 +538,44 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
                 for _ in range(_BISECTIONS):
                     mid = 0.5 * (lo + hi)
                     _copy(st0, st)
-                    _advance(prm, st, qd, routine, i, j, ax, ay, al, mid, seg, mot, ct)
+                    _advance(prm, st, qd, routine, i, j, ax, ay, al, mid, seg, mot, ct, fs)
                     contacts_now(prm, st, seg, ct)
                     if _new_penetration(ct, gap0):
                         hi = mid
                     else:
                         lo = mid
+                # a link that was already touching and whose own motion cuts into the
+                # disk (it turns about the very point it touches, so its velocity there
+                # shows nothing) pushes a disk the routine found held: its drive stalls
                 _copy(st0, st)
-                _advance(prm, st, qd, routine, i, j, ax, ay, al, lo, seg, mot, ct)
+                _advance(prm, st, qd, routine, i, j, ax, ay, al, hi, seg, mot, ct, fs)
+                contacts_now(prm, st, seg, ct)
+                stopped = 0
+                for b in range(N_BODIES):
+                    jn = joint_of[b]
+                    g = ct[b, CT_GAP]
+                    if (
+                        jn >= 0
+                        and gap0[b] <= CONTACT_TOL
+                        and g < -0.5 * CONTACT_TOL
+                        and g < gap0[b] - 1e-13
+                    ):
+                        qd[jn] = 0.0
+                        stopped |= 1 << jn
+                if stopped:
+                    _copy(st0, st)
+                    key[0] = np.nan  # seg/ct no longer describe st
+                    stalled |= stopped
+                    events += 1
+                    continue
+                _copy(st0, st)
+                step_work = _advance(prm, st, qd, routine, i, j, ax, ay, al, lo, seg, mot, ct, fs)
                 key[0] = np.nan  # seg/ct no longer describe st
                 events += 1
-                work += _friction_work(st, st0, fs)
+                work += step_work
                 h_left -= lo
                 continue
-            work += _friction_work(st, st0, fs)
+            work += step_work
             break
     # ---------------------------------------------------------------- bookkeeping
     st[S_STEPS] += 1.0
