@@ -22,6 +22,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "sgr",
     "sweep",
     "optimize",
+    "reproduce",
     "bag_recover",
 )
 
