@@ -49,6 +49,7 @@ __all__ = [
     "BODY_COLORS",
     "capsule_outline",
     "draw_hand",
+    "drawing_limits",
     "snapshot_rows",
     "plot_trajectory",
     "plot_snapshots",
@@ -361,6 +362,15 @@ def _drawing_limits(
         y0, y1 = min(y0, float((ys - rr).min())), max(y1, float((ys + rr).max()))
     pad = 0.025 * (x1 - x0)
     return x0 - pad, x1 + pad, y0 - pad, y1 + pad
+
+
+def drawing_limits(
+    inputs: GraspInputs,
+    qs: Iterable[npt.ArrayLike],
+    disks: Iterable[tuple[float, float]] = (),
+) -> tuple[float, float, float, float]:
+    """Axis limits (mm) that hold the workspace and the given hand poses and disks."""
+    return _drawing_limits(inputs, qs, disks)
 
 
 def _phase_label(trial: Trial, k: int) -> str:

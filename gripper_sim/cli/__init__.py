@@ -20,6 +20,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "demo",
     "simulate",
     "sgr",
+    "animate",
     "sweep",
     "optimize",
     "reproduce",
