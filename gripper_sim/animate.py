@@ -144,9 +144,9 @@ def frame_times(t_end: float, fps: float, speed: float) -> FloatArray:
         raise InputError("speed", speed, "must be > 0 (simulated seconds per real second)")
     step = speed / fps
     n = math.floor(t_end / step + 1e-9) + 1
-    times = np.arange(n) * step
+    times: FloatArray = np.arange(n, dtype=np.float64) * step
     if t_end - times[-1] > 1e-9:
-        times = np.append(times, t_end)
+        times = np.append(times, t_end).astype(np.float64)
     return times
 
 
