@@ -54,5 +54,7 @@
     real_time_factor: 1.0         # realtime: sim seconds per wall second
     marker_rate: 30.0             # Hz of sim time for /hand/markers (0.0: off)
     step_count: 1                 # ticks per ~/step call while paused
-    contact_topics: true          # /contact/<body>/wrench and /point every tick
+    contact_topics: touching      # /contact/<body>/wrench, /point: touching | all | none
+    publish_every: 1              # /clock, /object/*, /contact/*, markers every N-th tick
+    realtime_priority: 50         # SCHED_FIFO of the real-time thread (0: normal scheduling)
     timing_log: ""                # .npz file for the real-time tick times ("" = none)

@@ -68,11 +68,19 @@ def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
 
 
 def _status(probe: Probe, trial: int, state: str) -> dict[str, str]:
-    for msg in probe.messages["/trial/status"]:
-        v = values_of(msg)
-        if int(v["trial_id"]) == trial and v["state"] == state:
-            return v
-    raise AssertionError(f"no /trial/status of trial {trial} in state {state}")
+    """The trial's /trial/status in `state` (it may arrive after the outcome)."""
+
+    def find() -> dict[str, str] | None:
+        for msg in probe.messages["/trial/status"]:
+            v = values_of(msg)
+            if int(v["trial_id"]) == trial and v["state"] == state:
+                return v
+        return None
+
+    probe.spin_until(lambda: find() is not None, TIMEOUT, f"trial {trial} {state}")
+    found = find()
+    assert found is not None
+    return found
 
 
 def _per_tick(msgs: list[Any], first_ns: int, last_ns: int) -> dict[int, Any]:

@@ -303,8 +303,13 @@ def test_bad_service_calls_are_refused(graph: Graph) -> None:
         )
 
     graph.probe.spin_until(opened, TIMEOUT, "the hand to open")
-    last = graph.probe.messages["/joint_states"][-1]
-    assert list(last.position) == pytest.approx(list(GraspInputs().q_initial), abs=1e-9)
+    q0 = list(GraspInputs().q_initial)
+
+    def at_q0() -> bool:  # the last state may arrive after the phase message
+        last = graph.probe.messages["/joint_states"][-1]
+        return bool(list(last.position) == pytest.approx(q0, abs=1e-9))
+
+    graph.probe.spin_until(at_q0, TIMEOUT, "the joints back at their initial angles")
     assert graph.sim.poll() is None and graph.controller.poll() is None
 
 
@@ -377,3 +382,47 @@ def test_realtime_grasp_completes(graph: Graph) -> None:
         graph.probe.set_params(SIM, {"mode": "lockstep"})
     assert result.outcome in ("enveloping", "non_enveloping", "failed")
     assert result.termination in ("motors_off", "left_workspace", "time_cap")
+
+
+# ---------------------------------------------------------------------- CDR
+def test_packed_messages_decode_with_rclpy_and_rosbags() -> None:
+    """The per-tick messages are packed by hand: rclpy and rosbags must read them."""
+    from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosbags.typesys import Stores, get_typestore
+    from std_msgs.msg import UInt8
+
+    from gripper_sim.engine import Engine
+    from gripper_sim.nodes import messages as m
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    engine = Engine(GraspInputs(x_i=0.0, y_i=0.09))
+    engine.reset()
+    for _ in range(3000):  # close the lower links until they touch the disk
+        engine.step([1.0, 1.0, 0.0, 0.0])
+        if engine.contact:
+            break
+    t = m.split_ns(12_345_678_901)
+    pose, twist = m.object_cdr(engine, t)
+    packed = [
+        (m.joint_state_cdr(engine, t), JointState, "sensor_msgs/msg/JointState"),
+        (m.joint_command_cdr(t, [1.0, 0.0, 0.0, -0.5]), JointState, "sensor_msgs/msg/JointState"),
+        (m.clock_cdr(t), Clock, "rosgraph_msgs/msg/Clock"),
+        (pose, PoseStamped, "geometry_msgs/msg/PoseStamped"),
+        (twist, TwistStamped, "geometry_msgs/msg/TwistStamped"),
+        (m.contact_state_cdr(engine.contact), UInt8, "std_msgs/msg/UInt8"),
+    ]
+    for _, wrench, point in m.contact_cdr(engine, t, range(5)):
+        packed += [(wrench, WrenchStamped, "geometry_msgs/msg/WrenchStamped")]
+        packed += [(point, PointStamped, "geometry_msgs/msg/PointStamped")]
+    for data, cls, name in packed:
+        msg = deserialize_message(data, cls)
+        store.deserialize_cdr(data, name)  # raises on a size or layout mismatch
+        stamp = msg.clock if cls is Clock else getattr(getattr(msg, "header", None), "stamp", None)
+        if stamp is not None:
+            assert (stamp.sec, stamp.nanosec) == t
+    js = deserialize_message(packed[0][0], JointState)
+    assert list(js.name) == ["joint_A", "joint_B", "joint_C", "joint_D"]
+    assert list(js.position) == engine.q.tolist() and list(js.effort) == engine.effort.tolist()
+    assert engine.contact != 0  # the disk is touched: the wrenches carry forces
+    assert m.JOINT_STATE_CDR.unpack(serialize_message(js)) is not None  # rclpy's padding

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -56,6 +57,15 @@ _LEVEL = {
 }
 
 
+class Joints(NamedTuple):
+    """One /joint_states message: stamp (ns and (sec, nanosec)), positions, efforts."""
+
+    ns: int
+    stamp: m.Stamp
+    position: tuple[float, ...]
+    effort: tuple[float, ...]
+
+
 class GraspController(Node):
     """Drives the joints from /joint_states; publishes phases and the grasp outcome."""
 
@@ -73,7 +83,7 @@ class GraspController(Node):
         self._trial_inputs = self._inputs
         self._start_ns = 0
         self._answered_ns = -1
-        self._last: JointState | None = None
+        self._last: Joints | None = None  # the latest /joint_states
         self._last_ns = -1
         self._phases = self._drive.phases
         self._open_best = 0.0
@@ -84,7 +94,7 @@ class GraspController(Node):
         self._outcome_pub = self.create_publisher(
             DiagnosticStatus, m.GRASP_OUTCOME, m.latched_qos(10)
         )
-        self.create_subscription(JointState, m.JOINT_STATES, self._on_joints, m.DATA_QOS)
+        self.create_subscription(JointState, m.JOINT_STATES, self._on_joints, m.DATA_QOS, raw=True)
         self.create_subscription(
             DiagnosticStatus, m.TRIAL_STATUS, self._on_status, m.latched_qos(10)
         )
@@ -172,39 +182,46 @@ class GraspController(Node):
             self._publish_phase()
 
     # ------------------------------------------------------------------ joint states
-    def _on_joints(self, msg: JointState) -> None:
-        ns = m.nanoseconds(msg.header.stamp)
-        if list(msg.name) != list(JOINT_NAMES):
-            msg = self._reordered(msg)
-            if msg is None:
-                return
-        self._last, self._last_ns = msg, ns
+    def _on_joints(self, data: bytes) -> None:
+        joints = self._parse(data)
+        if joints is None:
+            return
+        ns = joints.ns
+        self._last, self._last_ns = joints, ns
         if ns <= self._answered_ns or ns < self._start_ns:
             return
         if self._state in (GRASPING, FINISHING):
-            self._answer_grasp(msg, ns)
+            self._answer_grasp(joints)
         elif self._state == OPENING:
-            self._answer_open(msg, ns)
+            self._answer_open(joints)
 
-    def _reordered(self, msg: JointState) -> JointState | None:
+    def _parse(self, data: bytes) -> Joints | None:
+        parsed = m.JOINT_STATE_CDR.unpack(data)
+        if parsed is not None:  # the layout sim_node publishes
+            (sec, nanosec), position, _, effort = parsed
+            t = (int(sec), int(nanosec))
+            ns = t[0] * 1_000_000_000 + t[1]
+            return Joints(ns, t, tuple(map(float, position)), tuple(map(float, effort)))
+        msg = deserialize_message(data, JointState)
         names = list(msg.name)
         try:
             idx = [names.index(j) for j in JOINT_NAMES]
-            out = JointState(header=msg.header, name=list(JOINT_NAMES))
-            out.position = [msg.position[i] for i in idx]
-            out.effort = [msg.effort[i] for i in idx]
+            position = tuple(float(msg.position[i]) for i in idx)
+            effort = tuple(float(msg.effort[i]) for i in idx)
         except (ValueError, IndexError):
             self.get_logger().warning(
                 f"{m.JOINT_STATES} lacks positions/efforts of {list(JOINT_NAMES)}",
                 throttle_duration_sec=5.0,
             )
             return None
-        return out
+        t = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
+        return Joints(m.nanoseconds(msg.header.stamp), t, position, effort)
 
-    def _answer_grasp(self, msg: JointState, ns: int) -> None:
-        cmd = self._drive.update(msg.position, msg.effort)
-        self._cmd_pub.publish(m.joint_command(msg.header.stamp, cmd.tolist()))
-        self._answered_ns = ns
+    def _answer_grasp(self, joints: Joints) -> None:
+        cmd = self._drive.update(joints.position, joints.effort)
+        self._cmd_pub.publish(m.joint_command_cdr(joints.stamp, cmd.tolist()))
+        self._answered_ns = joints.ns
+        ns = joints.ns
         phases = self._drive.phases
         if phases != self._phases:
             self._phases = phases
@@ -212,11 +229,12 @@ class GraspController(Node):
                 self._state = FINISHING
             self._publish_phase(ns)
 
-    def _answer_open(self, msg: JointState, ns: int) -> None:
+    def _answer_open(self, joints: Joints) -> None:
         q0 = self._trial_inputs.q_initial
         dt = self._trial_inputs.dt
         omegas = self._trial_inputs.omegas
-        q = list(msg.position)
+        q = joints.position
+        ns = joints.ns
         cmd = [0.0, 0.0, 0.0, 0.0]
         for lower, upper in ((0, 2), (1, 3)):  # upper link first: closing in reverse
             for j in (upper, lower):
@@ -224,7 +242,7 @@ class GraspController(Node):
                 if gap > OPEN_TOL:
                     cmd[j] = -min(omegas[j], gap / dt)
                     break
-        self._cmd_pub.publish(m.joint_command(msg.header.stamp, cmd))
+        self._cmd_pub.publish(m.joint_command_cdr(joints.stamp, cmd))
         self._answered_ns = ns
         left = sum(max(0.0, q[j] - q0[j]) for j in range(4))
         if left < self._open_best - 1e-12:
@@ -234,7 +252,7 @@ class GraspController(Node):
         if not any(cmd):
             self._set_state(IDLE, ns, opened=True)
         elif self._open_idle > OPEN_STALL_TICKS:
-            self._cmd_pub.publish(m.joint_command(msg.header.stamp, [0.0] * 4))
+            self._cmd_pub.publish(m.joint_command_cdr(joints.stamp, [0.0] * 4))
             self.get_logger().warning("opening made no progress: the joints are blocked")
             self._set_state(IDLE, ns)
 
@@ -367,8 +385,8 @@ class GraspController(Node):
         self._answered_ns = -1
         self._set_state(GRASPING)
         last = self._last
-        if last is not None and self._last_ns >= self._start_ns:
-            self._answer_grasp(last, self._last_ns)
+        if last is not None and last.ns >= self._start_ns:
+            self._answer_grasp(last)
         response.success = True
         response.message = f"grasping trial {trial}"
         return response
@@ -378,14 +396,14 @@ class GraspController(Node):
             self._drive.stop()
             self._set_state(FINISHING)
             last = self._last
-            if last is not None and self._last_ns >= self._start_ns:
-                self._cmd_pub.publish(m.joint_command(last.header.stamp, [0.0] * 4))
+            if last is not None and last.ns >= self._start_ns:
+                self._cmd_pub.publish(m.joint_command_cdr(last.stamp, [0.0] * 4))
             response.success = True
             response.message = f"motors off: trial {self._trial} ends where it is"
             return response
         if self._state == OPENING:
             if self._last is not None:
-                self._cmd_pub.publish(m.joint_command(self._last.header.stamp, [0.0] * 4))
+                self._cmd_pub.publish(m.joint_command_cdr(self._last.stamp, [0.0] * 4))
             self._set_state(IDLE)
             response.success, response.message = True, "opening stopped"
             return response
@@ -414,7 +432,7 @@ class GraspController(Node):
         self._open_best = float("inf")
         self._open_idle = 0
         self._set_state(OPENING)
-        self._answer_open(last, self._last_ns)
+        self._answer_open(last)
         response.success, response.message = True, "opening to the initial angles"
         return response
 

@@ -1,7 +1,7 @@
 """Standard ROS 2 messages of the hand and the disk, built from the engine's state.
 
-`StateMessages` keeps one instance of every per-tick message and refills it, which is
-several times cheaper than building new messages every tick. Conventions (docs/ROS.md):
+The per-tick messages are packed straight into CDR bytes (`cdr.Layout`) and published as
+such, several times cheaper than filling rclpy message objects. Conventions (docs/ROS.md):
 frame `palm`, joint order JOINT_NAMES with closing-positive positions, efforts as
 closing-positive resisting torques (N m), contact bodies in BODY_NAMES order.
 """
@@ -14,15 +14,12 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import UInt8
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..engine import Engine
 from ..params import BODY_NAMES, JOINT_NAMES, GraspInputs
+from .cdr import Layout
 
 __all__ = [
     "FRAME",
@@ -44,8 +41,16 @@ __all__ = [
     "latched_qos",
     "stamp",
     "nanoseconds",
-    "StateMessages",
-    "joint_command",
+    "JOINT_STATE_CDR",
+    "JOINT_COMMAND_CDR",
+    "Stamp",
+    "split_ns",
+    "joint_state_cdr",
+    "joint_command_cdr",
+    "clock_cdr",
+    "object_cdr",
+    "contact_state_cdr",
+    "contact_cdr",
     "hand_markers",
     "status",
     "values_of",
@@ -104,86 +109,76 @@ def nanoseconds(t: Time) -> int:
     return int(t.sec) * _NS + int(t.nanosec)
 
 
-class StateMessages:
-    """The per-tick messages: clock, joint states, object pose and twist, contacts."""
+# CDR layouts of the per-tick messages (their frame ids, names and lengths never change)
+JOINT_STATE_CDR = (
+    Layout().stamp().string("").strings(JOINT_NAMES).double_seq(4).double_seq(4).double_seq(4)
+).done()
+JOINT_COMMAND_CDR = (
+    Layout().stamp().string("").strings(JOINT_NAMES).uint32(0).double_seq(4).uint32(0)
+).done()
+CLOCK_CDR = Layout().stamp().done()
+POSE_CDR = Layout().stamp().string(FRAME).doubles(7).done()  # PoseStamped
+TWIST_CDR = Layout().stamp().string(FRAME).doubles(6).done()  # TwistStamped, WrenchStamped
+POINT_CDR = Layout().stamp().string(FRAME).doubles(3).done()  # PointStamped
+UINT8_CDR = Layout().run("B", 1).done()
 
-    def __init__(self) -> None:
-        self.clock = Clock()
-        self.joints = JointState()
-        self.joints.name = list(JOINT_NAMES)
-        self.pose = PoseStamped()
-        self.pose.header.frame_id = FRAME
-        self.twist = TwistStamped()
-        self.twist.header.frame_id = FRAME
-        self.contact = UInt8()
-        self.wrenches = [WrenchStamped() for _ in BODY_NAMES]
-        self.points = [PointStamped() for _ in BODY_NAMES]
-        for w, p in zip(self.wrenches, self.points, strict=True):
-            w.header.frame_id = FRAME
-            p.header.frame_id = FRAME
-
-    def fill(self, engine: Engine, t: Time, *, contacts: bool = True) -> None:
-        """Refill every message from `engine`'s state, stamped `t` (sim time)."""
-        self.fill_joints(engine, t)
-        self.fill_others(engine, t, contacts=contacts)
-
-    def fill_joints(self, engine: Engine, t: Time) -> None:
-        """Refill the JointState only (what the controller waits for)."""
-        js = self.joints
-        js.header.stamp = t
-        js.position = engine.q.tolist()
-        js.velocity = engine.qd.tolist()
-        js.effort = engine.effort.tolist()
-
-    def fill_others(self, engine: Engine, t: Time, *, contacts: bool = True) -> None:
-        """Refill clock, pose, twist, contact state (and the per-body contact messages)."""
-        self.clock.clock = t
-        x, y, theta = engine.pose
-        pose = self.pose
-        pose.header.stamp = t
-        pose.pose.position.x = x
-        pose.pose.position.y = y
-        q = pose.pose.orientation
-        q.z = math.sin(0.5 * theta)
-        q.w = math.cos(0.5 * theta)
-        vx, vy, w = engine.twist
-        tw = self.twist
-        tw.header.stamp = t
-        tw.twist.linear.x = vx
-        tw.twist.linear.y = vy
-        tw.twist.angular.z = w
-        self.contact.data = engine.contact
-        if contacts:
-            self._fill_contacts(engine, t)
-
-    def _fill_contacts(self, engine: Engine, t: Time) -> None:
-        forces = engine.contact_forces.tolist()
-        points = engine.contact_points.tolist()
-        normals = engine.contact_normals.tolist()
-        for b in range(len(BODY_NAMES)):
-            fn, ft = forces[b]
-            nx, ny = normals[b]
-            px, py = points[b]
-            fx = fn * nx - ft * ny  # t = z x n = (-n_y, n_x)
-            fy = fn * ny + ft * nx
-            ws = self.wrenches[b]
-            ws.header.stamp = t
-            ws.wrench.force.x = fx
-            ws.wrench.force.y = fy
-            ws.wrench.torque.z = px * fy - py * fx  # about the palm origin
-            ps = self.points[b]
-            ps.header.stamp = t
-            ps.point.x = px
-            ps.point.y = py
+Stamp = tuple[int, int]  # (sec, nanosec)
 
 
-def joint_command(t: Time, velocities: Sequence[float]) -> JointState:
+def split_ns(ns: int) -> Stamp:
+    """(sec, nanosec) of an integer time in nanoseconds."""
+    sec, nanosec = divmod(ns, _NS)
+    return sec, nanosec
+
+
+def joint_state_cdr(engine: Engine, t: Stamp) -> bytes:
+    """sensor_msgs/JointState: closing-positive q (rad), realised speeds (rad/s), resisting
+    torques (N m), in JOINT_NAMES order."""
+    return JOINT_STATE_CDR.pack(t, engine.q.tolist(), engine.qd.tolist(), engine.effort.tolist())
+
+
+def joint_command_cdr(t: Stamp, velocities: Sequence[float]) -> bytes:
     """The controller's command: joint speeds (rad/s, closing-positive) answering tick `t`."""
-    msg = JointState()
-    msg.header.stamp = t
-    msg.name = list(JOINT_NAMES)
-    msg.velocity = [float(v) for v in velocities]
-    return msg
+    return JOINT_COMMAND_CDR.pack(t, velocities)
+
+
+def clock_cdr(t: Stamp) -> bytes:
+    """rosgraph_msgs/Clock."""
+    return CLOCK_CDR.pack(t)
+
+
+def object_cdr(engine: Engine, t: Stamp) -> tuple[bytes, bytes]:
+    """geometry_msgs/PoseStamped and TwistStamped of the disk (frame palm)."""
+    x, y, theta = engine.pose
+    vx, vy, w = engine.twist
+    half = 0.5 * theta
+    pose = POSE_CDR.pack(t, (x, y, 0.0, 0.0, 0.0, math.sin(half), math.cos(half)))
+    twist = TWIST_CDR.pack(t, (vx, vy, 0.0, 0.0, 0.0, w))
+    return pose, twist
+
+
+def contact_state_cdr(mask: int) -> bytes:
+    """std_msgs/UInt8: the 5-bit CONTACT variable (bit i = BODY_NAMES[i])."""
+    return UINT8_CDR.pack((mask,))
+
+
+def contact_cdr(engine: Engine, t: Stamp, bodies: Sequence[int]) -> list[tuple[int, bytes, bytes]]:
+    """(body, WrenchStamped, PointStamped) of each body in `bodies`: the force of the body on
+    the object (N) in frame palm, its moment about the palm origin (N m), and the contact
+    point on the object's rim (m)."""
+    forces = engine.contact_forces.tolist()
+    points = engine.contact_points.tolist()
+    normals = engine.contact_normals.tolist()
+    out = []
+    for b in bodies:
+        fn, ft = forces[b]
+        nx, ny = normals[b]
+        px, py = points[b]
+        fx = fn * nx - ft * ny  # t = z x n = (-n_y, n_x)
+        fy = fn * ny + ft * nx
+        wrench = TWIST_CDR.pack(t, (fx, fy, 0.0, 0.0, 0.0, px * fy - py * fx))
+        out.append((b, wrench, POINT_CDR.pack(t, (px, py, 0.0))))
+    return out
 
 
 def _capsule(

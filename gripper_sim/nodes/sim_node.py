@@ -10,6 +10,7 @@ in docs/ROS.md ("sim_node", "Topics and services").
 from __future__ import annotations
 
 import math
+import os
 import sys
 import threading
 import time
@@ -26,6 +27,7 @@ from rcl_interfaces.msg import (
 )
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt8, UInt32
@@ -54,6 +56,7 @@ from .spin import declare_executor_parameter, run_nodes
 __all__ = ["SimNode", "MODES", "READY", "RUNNING", "ENDED", "main"]
 
 MODES = ("realtime", "lockstep")
+CONTACT_TOPICS = ("touching", "all", "none")
 READY, RUNNING, ENDED = "ready", "running", "ended"
 #: Behind by more than this many periods, the real-time loop drops ticks instead of
 #: catching up (counted as `resyncs` in /diagnostics).
@@ -96,7 +99,8 @@ class SimNode(Node):
             "marker_rate",
             30.0,
             _descriptor(
-                "MarkerArray rate on /hand/markers, Hz of sim time (0: off)",
+                "MarkerArray rate on /hand/markers, Hz of sim time and at most that in wall "
+                "time (0: off)",
                 floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0)],
             ),
         )
@@ -110,8 +114,31 @@ class SimNode(Node):
         )
         self.declare_parameter(
             "contact_topics",
-            True,
-            _descriptor("publish /contact/<body>/wrench and /point every tick"),
+            "touching",
+            _descriptor(
+                "/contact/<body>/wrench and /point: 'touching' (on the ticks the body touches "
+                "the object, and once more when it lets go), 'all' (every tick) or 'none'"
+            ),
+        )
+        self.declare_parameter(
+            "publish_every",
+            1,
+            _descriptor(
+                "publish /clock, /object/*, /contact/* and markers on every N-th tick only "
+                "(and on a trial's first and last); /joint_states goes out every tick",
+                integer_range=[IntegerRange(from_value=1, to_value=1000)],
+            ),
+        )
+        self.declare_parameter(
+            "realtime_priority",
+            50,
+            _descriptor(
+                "SCHED_FIFO priority of the real-time thread (1-99; 0: normal scheduling), "
+                "the executor thread one below in realtime mode; "
+                "needs CAP_SYS_NICE or an rtprio limit, else a warning; read at start-up",
+                integer_range=[IntegerRange(from_value=0, to_value=99)],
+                read_only=True,
+            ),
         )
         self.declare_parameter(
             "timing_log",
@@ -122,15 +149,20 @@ class SimNode(Node):
         mode = self._param("mode")
         if mode not in MODES:
             raise InputError("mode", mode, "must be 'realtime' or 'lockstep'")
+        contact_topics = self._param("contact_topics")
+        if contact_topics not in CONTACT_TOPICS:
+            raise InputError(
+                "contact_topics", contact_topics, "must be 'touching', 'all' or 'none'"
+            )
 
         self._lock = threading.RLock()
         self._mode: str = mode
         self._rtf = float(self._param("real_time_factor"))
         self._marker_period_ns = self._marker_period(float(self._param("marker_rate")))
-        self._contact_topics = bool(self._param("contact_topics"))
+        self._contact_topics: str = contact_topics
+        self._last_mask = 0
         self._engine = Engine(self._inputs)
         self._trial_inputs = self._inputs
-        self._msgs = m.StateMessages()
         self._clock_ns = 0
         self._trial_id = 0
         self._state = READY
@@ -148,6 +180,9 @@ class SimNode(Node):
         self._published_ns = -1
         self._published_wall = 0.0
         self._next_marker_ns = 0
+        self._next_marker_wall = 0
+        self._publish_every = int(self._param("publish_every"))
+        self._ticks_since_full = 0
         self._status_due = False
         self._bad_commands = 0
         self._lockstep_ticks = 0
@@ -172,13 +207,13 @@ class SimNode(Node):
             DiagnosticStatus, m.TRIAL_STATUS, m.latched_qos(10)
         )
         self._diag_pub = self.create_publisher(DiagnosticArray, m.DIAGNOSTICS, 10)
-        self.create_subscription(JointState, m.JOINT_COMMANDS, self._on_command, qos)
+        self.create_subscription(JointState, m.JOINT_COMMANDS, self._on_command, qos, raw=True)
 
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(Trigger, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/resume", self._on_resume)
         self.create_service(Trigger, "~/step", self._on_step)
-        self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(1.0, self._diagnostics_timer)
         self.create_timer(0.25, self._republish_if_unanswered)
 
         self.add_pre_set_parameters_callback(coerce_numbers)
@@ -229,6 +264,11 @@ class SimNode(Node):
                         successful=False,
                         reason=f"mode = {p.value!r}: must be 'realtime' or 'lockstep'",
                     )
+                if p.name == "contact_topics" and p.value not in CONTACT_TOPICS:
+                    return SetParametersResult(
+                        successful=False,
+                        reason=f"contact_topics = {p.value!r}: must be 'touching', 'all' or 'none'",
+                    )
                 node_values[p.name] = p.value
             self._inputs = inputs
             self._apply_node_parameters(node_values)
@@ -243,9 +283,12 @@ class SimNode(Node):
             self._marker_period_ns = self._marker_period(float(values["marker_rate"]))
             self._next_marker_ns = self._clock_ns
         if "contact_topics" in values:
-            self._contact_topics = bool(values["contact_topics"])
+            self._contact_topics = str(values["contact_topics"])
+        if "publish_every" in values:
+            self._publish_every = int(values["publish_every"])
         if "mode" in values and values["mode"] != self._mode:
             self._mode = str(values["mode"])
+            self._executor_priority()  # this callback runs in the executor's thread
             self._ticks.gap()
             self.get_logger().info(f"mode {self._mode}")
             self._publish_status()
@@ -269,6 +312,8 @@ class SimNode(Node):
         self._end_ns = 0
         self._trial_start_ns = self._clock_ns + self._dt_ns
         self._next_marker_ns = self._trial_start_ns
+        self._next_marker_wall = 0
+        self._ticks_since_full = self._publish_every  # the first state in full
         self._trial_pub.publish(UInt32(data=self._trial_id))
         self._publish_status()
         if self._mode == "lockstep":
@@ -307,27 +352,41 @@ class SimNode(Node):
     # ------------------------------------------------------------------ publishing
     def _publish_state(self) -> None:
         """Publish the engine state stamped with the current clock (lock held)."""
-        t = m.stamp(self._clock_ns)
-        msgs = self._msgs
-        msgs.fill_joints(self._engine, t)
-        self._joints_pub.publish(msgs.joints)  # first: the controller waits for it
-        msgs.fill_others(self._engine, t, contacts=self._contact_topics)
-        self._clock_pub.publish(msgs.clock)
-        self._pose_pub.publish(msgs.pose)
-        self._twist_pub.publish(msgs.twist)
-        self._contact_pub.publish(msgs.contact)
-        if self._contact_topics:
-            for pub, msg in zip(self._wrench_pubs, msgs.wrenches, strict=True):
-                pub.publish(msg)
-            for pub, msg in zip(self._point_pubs, msgs.points, strict=True):
-                pub.publish(msg)
-        if self._marker_period_ns and self._clock_ns >= self._next_marker_ns:
-            self._marker_pub.publish(m.hand_markers(self._trial_inputs, self._engine, t))
-            self._next_marker_ns = self._clock_ns + self._marker_period_ns
+        engine = self._engine
+        t = m.split_ns(self._clock_ns)
+        self._joints_pub.publish(m.joint_state_cdr(engine, t))  # first: the controller waits
         self._published_ns = self._clock_ns
         self._published_wall = time.monotonic()
+        self._ticks_since_full += 1
+        if self._ticks_since_full >= self._publish_every or self._status_due:
+            self._publish_others(t)
+            self._ticks_since_full = 0
         if self._status_due:
             self._publish_status()
+
+    def _publish_others(self, t: m.Stamp) -> None:
+        """Everything but /joint_states: clock, object, contacts, markers (lock held)."""
+        engine = self._engine
+        self._clock_pub.publish(m.clock_cdr(t))
+        pose, twist = m.object_cdr(engine, t)
+        self._pose_pub.publish(pose)
+        self._twist_pub.publish(twist)
+        mask = engine.contact
+        self._contact_pub.publish(m.contact_state_cdr(mask))
+        if self._contact_topics != "none":
+            shown = mask | self._last_mask if self._contact_topics == "touching" else 0b11111
+            bodies = [b for b in range(len(BODY_NAMES)) if shown >> b & 1]
+            for b, wrench, point in m.contact_cdr(engine, t, bodies):
+                self._wrench_pubs[b].publish(wrench)
+                self._point_pubs[b].publish(point)
+        self._last_mask = mask
+        period = self._marker_period_ns
+        wall = time.monotonic_ns()
+        if period and self._clock_ns >= self._next_marker_ns and wall >= self._next_marker_wall:
+            stamp = m.stamp(self._clock_ns)
+            self._marker_pub.publish(m.hand_markers(self._trial_inputs, engine, stamp))
+            self._next_marker_ns = self._clock_ns + period  # sim time, and at most as
+            self._next_marker_wall = wall + period  # often in wall time (lockstep)
 
     def _publish_status(self) -> None:
         self._status_due = False
@@ -355,6 +414,14 @@ class SimNode(Node):
         values.update(inputs_to_values(self._trial_inputs))
         self._status_pub.publish(m.status(STATUS_NAME, self._state, values))
 
+    def _diagnostics_timer(self) -> None:
+        """/diagnostics at 1 Hz; while the real-time loop ticks, it publishes them itself
+        (between two ticks, so that their cost never delays a tick)."""
+        with self._lock:
+            looping = self._mode == "realtime" and not self._paused
+        if not looping:
+            self._publish_diagnostics()
+
     def _publish_diagnostics(self) -> None:
         with self._lock:
             recent = self._ticks.recent(1001)
@@ -375,11 +442,18 @@ class SimNode(Node):
         self._diag_pub.publish(msg)
 
     # ------------------------------------------------------------------ commands
-    def _on_command(self, msg: JointState) -> None:
-        cmd = self._command_of(msg)
+    def _on_command(self, data: bytes) -> None:
+        parsed = m.JOINT_COMMAND_CDR.unpack(data)
+        if parsed is not None:  # the layout grasp_controller publishes
+            (sec, nanosec), velocity = parsed
+            ns = int(sec) * 1_000_000_000 + int(nanosec)
+            cmd = self._checked(list(velocity))
+        else:
+            msg = deserialize_message(data, JointState)
+            ns = m.nanoseconds(msg.header.stamp)
+            cmd = self._command_of(msg)
         if cmd is None:
             return
-        ns = m.nanoseconds(msg.header.stamp)
         with self._lock:
             self._cmd, self._cmd_ns, self._cmd_used = cmd, ns, False
             if self._mode == "lockstep":
@@ -393,6 +467,9 @@ class SimNode(Node):
                 velocity = [velocity[names.index(j)] for j in JOINT_NAMES]
             except (ValueError, IndexError):
                 velocity = []
+        return self._checked(velocity)
+
+    def _checked(self, velocity: list[float]) -> list[float] | None:
         if len(velocity) != 4 or not all(math.isfinite(v) for v in velocity):
             self._bad_commands += 1
             self.get_logger().warning(
@@ -436,6 +513,40 @@ class SimNode(Node):
     def _period_ns(self) -> int:
         return max(1, round(self._trial_inputs.dt * 1e9 / self._rtf))
 
+    def on_spin_thread(self) -> None:
+        """Called in the executor's thread when it starts spinning."""
+        self._executor_priority()
+
+    def _executor_priority(self) -> None:
+        """In realtime mode the executor's thread gets SCHED_FIFO a step below the
+        real-time thread (other processes must not preempt it while it holds the GIL the
+        real-time thread waits for); in lockstep mode it runs flat out, so it keeps normal
+        scheduling (a FIFO thread at 100 % would starve the recorder). Called in that
+        thread: at start and from the `mode` parameter callback."""
+        priority = int(self._param("realtime_priority"))
+        if priority > 1 and self._mode == "realtime":
+            self._set_priority(priority - 1, "executor thread")
+        elif priority > 1:
+            self._set_priority(0, "executor thread")
+
+    def _set_priority(self, priority: int, thread: str) -> None:
+        """SCHED_FIFO at `priority` (0: normal scheduling) for the calling thread."""
+        policy = os.SCHED_FIFO if priority > 0 else os.SCHED_OTHER
+        if os.sched_getscheduler(0) == policy and os.sched_getparam(0).sched_priority == priority:
+            return
+        try:
+            os.sched_setscheduler(0, policy, os.sched_param(priority))
+        except OSError as exc:
+            self.get_logger().warning(
+                f"realtime_priority: SCHED_FIFO {priority} refused for the {thread} "
+                f"({exc.strerror}); it keeps normal scheduling (give the process "
+                "CAP_SYS_NICE or an rtprio limit, or set realtime_priority:=0)",
+                once=True,
+            )
+        else:
+            what = f"SCHED_FIFO priority {priority}" if priority else "normal scheduling"
+            self.get_logger().info(f"{thread}: {what}")
+
     def _realtime_tick(self) -> None:
         """One tick of the real-time loop (lock held)."""
         if self._paused:
@@ -449,7 +560,9 @@ class SimNode(Node):
         self._publish_state()
 
     def _realtime_loop(self) -> None:
+        self._set_priority(int(self._param("realtime_priority")), "real-time thread")
         deadline = 0
+        last_diagnostics = time.perf_counter_ns()
         while not self._stopping.is_set():
             with self._lock:
                 active = self._mode == "realtime" and (not self._paused or self._budget > 0)
@@ -473,6 +586,9 @@ class SimNode(Node):
                 if self._mode == "realtime":
                     self._ticks.add(start)
                     self._realtime_tick()
+            if start - last_diagnostics >= 1_000_000_000:
+                self._publish_diagnostics()
+                last_diagnostics = start
             deadline += period
 
     # ------------------------------------------------------------------ services

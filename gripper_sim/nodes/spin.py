@@ -1,15 +1,20 @@
 """Process life cycle shared by the nodes: init, spin until SIGINT/SIGTERM, clean exit.
 
-rclpy's own signal handlers are off: SIGINT and SIGTERM only ask the spin loop to stop
-(or, while the node is still being built, e.g. during the first numba compilation,
-abort the build), so the node is destroyed in order and the process exits with status 0.
-An invalid parameter ends the process with one log line and status 2, no traceback.
+The executor spins in a thread of its own (`spin_once` with a 1 s timeout, in a loop:
+the events executor's `spin()` does not run callbacks in this rclpy), so that the main
+thread can wait for signals. rclpy's own signal handlers are off: SIGINT and SIGTERM stop
+that loop
+(or, while the nodes are still being built, e.g. during the first numba compilation,
+abort the build), the nodes are destroyed in order and the process exits with status 0.
+An invalid parameter ends the process with one log line and status 2, no traceback; an
+exception escaping a callback (single executor) ends it with status 1.
 """
 
 from __future__ import annotations
 
 import gc
 import signal
+import threading
 from collections.abc import Callable, Sequence
 from types import FrameType
 from typing import Any
@@ -17,7 +22,7 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.logging import get_logger
 from rclpy.node import Node
@@ -39,7 +44,7 @@ __all__ = [
 EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_BAD_INPUT = 2
-SPIN_TIMEOUT_S = 0.1
+SPIN_TIMEOUT_S = 1.0  # longest wait of one spin_once (a stop waits at most this long)
 EXECUTORS = ("events", "single")
 
 
@@ -47,7 +52,7 @@ class _Stop:
     """SIGINT/SIGTERM: stop the spin loop, or abort the start-up while nodes are built."""
 
     def __init__(self) -> None:
-        self.requested = False
+        self.requested = threading.Event()
         self.graceful = False  # False while the nodes are built: a signal aborts that
         self._old: dict[int, Any] = {}
 
@@ -61,7 +66,7 @@ class _Stop:
             signal.signal(sig, handler)
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
-        self.requested = True
+        self.requested.set()
         if not self.graceful:
             raise KeyboardInterrupt
 
@@ -101,6 +106,25 @@ def make_executor(kind: str) -> Executor:
     return SingleThreadedExecutor()
 
 
+def _spin(
+    ex: Executor, nodes: Sequence[Node], stop: threading.Event, failure: list[BaseException]
+) -> None:
+    """The executor thread: node hooks first (e.g. its scheduling priority), then spin."""
+    for node in nodes:
+        hook = getattr(node, "on_spin_thread", None)
+        if hook is not None:
+            hook()
+    try:
+        while not stop.is_set() and rclpy.ok():
+            ex.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    except ExternalShutdownException:
+        pass
+    except BaseException as exc:  # reported by the main thread, exit status 1
+        failure.append(exc)
+    finally:
+        stop.set()
+
+
 def run_nodes(
     factories: Sequence[Callable[[], Node | Sequence[Node]]],
     name: str,
@@ -132,8 +156,20 @@ def run_nodes(
             gc.collect()
             gc.freeze()  # start-up objects never need collecting: shorter GC pauses
             stop.graceful = True
-            while not stop.requested and rclpy.ok():
-                ex.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            failure: list[BaseException] = []
+            spinner = threading.Thread(
+                target=_spin, args=(ex, nodes, stop.requested, failure), name="executor"
+            )
+            spinner.daemon = True
+            spinner.start()
+            # no timeout: a thread that wakes up now and then would hold the GIL at times
+            # the real-time thread needs it; a signal or the spinner's end sets the event
+            stop.requested.wait()
+            ex.wake()  # spin_once returns now, not at its timeout
+            spinner.join(timeout=2 * SPIN_TIMEOUT_S + 1.0)
+            if failure:
+                logger.fatal(f"a callback raised {failure[0]!r}")
+                status = EXIT_ERROR
         except KeyboardInterrupt:
             pass
         except InputError as exc:
