@@ -1,6 +1,7 @@
 """A lockstep trial through sim_node + grasp_controller equals `simulate()`.
 
-Both nodes run as separate processes in a private ROS domain on loopback; the test
+Both nodes run as separate processes (and, second, in one process: sim_node's
+`with_controller`) in a private ROS domain on loopback; the test
 process records /joint_states and /object/pose (raw subscriptions, decoded afterwards)
 and runs the grasps with `GraspClient`. For each start position the outcome, the reason,
 the grasp time and every tick's joint positions, speeds, efforts and object pose must
@@ -39,17 +40,24 @@ class Graph:
     client: GraspClient
 
 
-@pytest.fixture(scope="module")
-def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
-    dom = domain(37)
+@pytest.fixture(scope="module", params=["two_processes", "with_controller"])
+def graph(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[Graph]:
+    """sim_node and grasp_controller as two processes, or in one (`with_controller`)."""
+    in_process = request.param == "with_controller"
+    dom = domain(37 + int(in_process))
     procs = NodeProcs(tmp_path_factory.mktemp("equivalence"), dom)
     probe = Probe(dom, "equivalence_probe")
     try:
         probe.record_raw(JointState, "/joint_states")
         probe.record_raw(PoseStamped, "/object/pose")
         probe.record(DiagnosticStatus, "/trial/status", latched_qos(10))
-        procs.node("sim_node", "mode:=lockstep")
-        procs.node("grasp_controller")
+        if in_process:
+            procs.node("sim_node", "mode:=lockstep", "with_controller:=true")
+        else:
+            procs.node("sim_node", "mode:=lockstep")
+            procs.node("grasp_controller")
         probe.spin_until(
             lambda: (
                 probe.node.count_publishers("/joint_states") > 0

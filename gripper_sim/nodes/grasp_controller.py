@@ -146,11 +146,13 @@ class GraspController(Node):
             return
         self._adopting = True
         try:
-            self.set_parameters_atomically(
+            result = self.set_parameters_atomically(
                 [Parameter(n, value=to_ros(n, getattr(inputs, n))) for n in changed]
             )
         finally:
             self._adopting = False
+        if not result.successful:  # cannot happen: the sim validated the same inputs
+            self.get_logger().error(f"cannot follow gripper_sim's inputs: {result.reason}")
         self._inputs = inputs
         self.get_logger().info(f"following gripper_sim's trial inputs: {', '.join(changed)}")
 

@@ -9,6 +9,7 @@ in docs/ROS.md ("sim_node", "Topics and services").
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import sys
@@ -53,7 +54,7 @@ from .ros_params import (
 )
 from .spin import declare_executor_parameter, run_nodes
 
-__all__ = ["SimNode", "MODES", "READY", "RUNNING", "ENDED", "main"]
+__all__ = ["SimNode", "MODES", "NODE_PARAMETERS", "READY", "RUNNING", "ENDED", "main"]
 
 MODES = ("realtime", "lockstep")
 CONTACT_TOPICS = ("touching", "all", "none")
@@ -67,8 +68,87 @@ STATUS_NAME = "gripper_sim: trial"
 LOOP_NAME = "gripper_sim: real-time loop"
 
 
-def _descriptor(description: str, **ranges: Any) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, **ranges)
+def _float_range(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=low, to_value=high)]
+
+
+def _int_range(low: int, high: int) -> list[IntegerRange]:
+    return [IntegerRange(from_value=low, to_value=high)]
+
+
+#: sim_node's own parameters (the GraspInputs fields come from ros_params): name,
+#: default, descriptor. docs/ROS.md ("sim_node") has the same table.
+NODE_PARAMETERS: tuple[tuple[str, Any, ParameterDescriptor], ...] = (
+    (
+        "with_controller",
+        False,
+        ParameterDescriptor(
+            description="also run grasp_controller in this process, in the same executor",
+            read_only=True,
+        ),
+    ),
+    ("mode", "realtime", ParameterDescriptor(description="'realtime' or 'lockstep'")),
+    (
+        "real_time_factor",
+        1.0,
+        ParameterDescriptor(
+            description="realtime mode: sim seconds per wall second",
+            floating_point_range=_float_range(0.01, 100.0),
+        ),
+    ),
+    (
+        "marker_rate",
+        30.0,
+        ParameterDescriptor(
+            description="MarkerArray rate on /hand/markers, Hz of sim time and at most that "
+            "in wall time (0: off)",
+            floating_point_range=_float_range(0.0, 1000.0),
+        ),
+    ),
+    (
+        "step_count",
+        1,
+        ParameterDescriptor(
+            description="ticks that one ~/step call runs while paused",
+            integer_range=_int_range(1, 1_000_000),
+        ),
+    ),
+    (
+        "contact_topics",
+        "touching",
+        ParameterDescriptor(
+            description="/contact/<body>/wrench and /point: 'touching' (on the ticks the body "
+            "touches the object, and once more when it lets go), 'all' (every tick) or 'none'"
+        ),
+    ),
+    (
+        "publish_every",
+        1,
+        ParameterDescriptor(
+            description="publish /clock, /object/*, /contact/* and markers on every N-th tick "
+            "only (and on a trial's first and last); /joint_states goes out every tick",
+            integer_range=_int_range(1, 1000),
+        ),
+    ),
+    (
+        "realtime_priority",
+        50,
+        ParameterDescriptor(
+            description="SCHED_FIFO priority of the real-time thread (1-99; 0: normal "
+            "scheduling), the executor thread one below in realtime mode; needs CAP_SYS_NICE "
+            "or an rtprio limit, else a warning; read at start-up",
+            integer_range=_int_range(0, 99),
+            read_only=True,
+        ),
+    ),
+    (
+        "timing_log",
+        "",
+        ParameterDescriptor(
+            description="file (.npz) that receives the real-time tick start times at exit"
+        ),
+    ),
+)
 
 
 class SimNode(Node):
@@ -78,73 +158,8 @@ class SimNode(Node):
         super().__init__("gripper_sim", **kwargs)
         declare_grasp_parameters(self)
         declare_executor_parameter(self)
-        self.declare_parameter(
-            "with_controller",
-            False,
-            _descriptor(
-                "also run grasp_controller in this process, in the same executor",
-                read_only=True,
-            ),
-        )
-        self.declare_parameter("mode", "realtime", _descriptor("'realtime' or 'lockstep'"))
-        self.declare_parameter(
-            "real_time_factor",
-            1.0,
-            _descriptor(
-                "realtime mode: sim seconds per wall second",
-                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=100.0)],
-            ),
-        )
-        self.declare_parameter(
-            "marker_rate",
-            30.0,
-            _descriptor(
-                "MarkerArray rate on /hand/markers, Hz of sim time and at most that in wall "
-                "time (0: off)",
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0)],
-            ),
-        )
-        self.declare_parameter(
-            "step_count",
-            1,
-            _descriptor(
-                "ticks that one ~/step call runs while paused",
-                integer_range=[IntegerRange(from_value=1, to_value=1_000_000)],
-            ),
-        )
-        self.declare_parameter(
-            "contact_topics",
-            "touching",
-            _descriptor(
-                "/contact/<body>/wrench and /point: 'touching' (on the ticks the body touches "
-                "the object, and once more when it lets go), 'all' (every tick) or 'none'"
-            ),
-        )
-        self.declare_parameter(
-            "publish_every",
-            1,
-            _descriptor(
-                "publish /clock, /object/*, /contact/* and markers on every N-th tick only "
-                "(and on a trial's first and last); /joint_states goes out every tick",
-                integer_range=[IntegerRange(from_value=1, to_value=1000)],
-            ),
-        )
-        self.declare_parameter(
-            "realtime_priority",
-            50,
-            _descriptor(
-                "SCHED_FIFO priority of the real-time thread (1-99; 0: normal scheduling), "
-                "the executor thread one below in realtime mode; "
-                "needs CAP_SYS_NICE or an rtprio limit, else a warning; read at start-up",
-                integer_range=[IntegerRange(from_value=0, to_value=99)],
-                read_only=True,
-            ),
-        )
-        self.declare_parameter(
-            "timing_log",
-            "",
-            _descriptor("file (.npz) that receives the real-time tick start times at exit"),
-        )
+        for name, default, descriptor in NODE_PARAMETERS:  # rclpy writes into descriptors
+            self.declare_parameter(name, default, copy.deepcopy(descriptor))
         self._inputs = grasp_inputs(self)  # the parameters' values (InputError: exit 2)
         mode = self._param("mode")
         if mode not in MODES:
