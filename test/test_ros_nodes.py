@@ -394,6 +394,7 @@ def test_packed_messages_decode_with_rclpy_and_rosbags() -> None:
 
     from gripper_sim.engine import Engine
     from gripper_sim.nodes import messages as m
+    from gripper_sim.nodes.markers import hand_markers_cdr
 
     store = get_typestore(Stores.ROS2_JAZZY)
     engine = Engine(GraspInputs(x_i=0.0, y_i=0.09))
@@ -412,6 +413,13 @@ def test_packed_messages_decode_with_rclpy_and_rosbags() -> None:
         (twist, TwistStamped, "geometry_msgs/msg/TwistStamped"),
         (m.contact_state_cdr(engine.contact), UInt8, "std_msgs/msg/UInt8"),
     ]
+    packed.append(
+        (
+            hand_markers_cdr(GraspInputs(), engine, t),
+            MarkerArray,
+            "visualization_msgs/msg/MarkerArray",
+        )
+    )
     for _, wrench, point in m.contact_cdr(engine, t, range(5)):
         packed += [(wrench, WrenchStamped, "geometry_msgs/msg/WrenchStamped")]
         packed += [(point, PointStamped, "geometry_msgs/msg/PointStamped")]

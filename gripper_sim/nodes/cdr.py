@@ -59,6 +59,26 @@ class Layout:
         self._off += 4
         return self
 
+    def int32(self, value: int) -> Layout:
+        """A constant int32."""
+        self._align(4)
+        self._buf += struct.pack("<i", value)
+        self._off += 4
+        return self
+
+    def uint8(self, value: int) -> Layout:
+        """A constant uint8 (or boolean)."""
+        self._buf += struct.pack("<B", value)
+        self._off += 1
+        return self
+
+    def float32s(self, values: Sequence[float]) -> Layout:
+        """Constant float32 values (e.g. a std_msgs/ColorRGBA)."""
+        self._align(4)
+        self._buf += struct.pack(f"<{len(values)}f", *values)
+        self._off += 4 * len(values)
+        return self
+
     def string(self, text: str) -> Layout:
         """A constant string."""
         data = text.encode() + b"\x00"

@@ -15,10 +15,9 @@ from typing import Any
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from visualization_msgs.msg import Marker, MarkerArray
 
 from ..engine import Engine
-from ..params import BODY_NAMES, JOINT_NAMES, GraspInputs
+from ..params import JOINT_NAMES
 from .cdr import Layout
 
 __all__ = [
@@ -51,7 +50,6 @@ __all__ = [
     "object_cdr",
     "contact_state_cdr",
     "contact_cdr",
-    "hand_markers",
     "status",
     "values_of",
 ]
@@ -179,102 +177,6 @@ def contact_cdr(engine: Engine, t: Stamp, bodies: Sequence[int]) -> list[tuple[i
         wrench = TWIST_CDR.pack(t, (fx, fy, 0.0, 0.0, 0.0, px * fy - py * fx))
         out.append((b, wrench, POINT_CDR.pack(t, (px, py, 0.0))))
     return out
-
-
-def _capsule(
-    markers: list[Marker],
-    t: Time,
-    ns: str,
-    ax: float,
-    ay: float,
-    bx: float,
-    by: float,
-    radius: float,
-    height: float,
-    color: tuple[float, float, float],
-) -> None:
-    """A capsule (segment a-b swept by a disc of `radius`) as a box and two end cylinders."""
-    length = math.hypot(bx - ax, by - ay)
-    yaw = math.atan2(by - ay, bx - ax)
-    shapes = [(Marker.CUBE, 0.5 * (ax + bx), 0.5 * (ay + by), length, 2.0 * radius)]
-    shapes += [(Marker.CYLINDER, ax, ay, 2.0 * radius, 2.0 * radius)]
-    shapes += [(Marker.CYLINDER, bx, by, 2.0 * radius, 2.0 * radius)]
-    for k, (kind, cx, cy, sx, sy) in enumerate(shapes):
-        m = Marker()
-        m.header.frame_id = FRAME
-        m.header.stamp = t
-        m.ns = ns
-        m.id = k
-        m.type = kind
-        m.action = Marker.ADD
-        m.pose.position.x = cx
-        m.pose.position.y = cy
-        m.pose.position.z = 0.5 * height
-        m.pose.orientation.z = math.sin(0.5 * yaw)
-        m.pose.orientation.w = math.cos(0.5 * yaw)
-        m.scale.x = max(sx, 1e-6)
-        m.scale.y = max(sy, 1e-6)
-        m.scale.z = height
-        m.color.r, m.color.g, m.color.b = color
-        m.color.a = 1.0
-        markers.append(m)
-
-
-def hand_markers(inputs: GraspInputs, engine: Engine, t: Time) -> MarkerArray:
-    """The palm and the four links as capsules of their real size, and the disk."""
-    q = engine.q.tolist()
-    half_p = 0.5 * inputs.P
-    ll, lu = inputs.L_L, inputs.L_U
-    height = inputs.H
-    markers: list[Marker] = []
-    grey = (0.55, 0.55, 0.6)
-    _capsule(markers, t, "palm", -half_p, 0.0, half_p, 0.0, inputs.P_O, height, grey)
-    for f, (lower, upper, radius) in enumerate(((0, 2, inputs.E_1), (1, 3, inputs.E_2))):
-        sign = 1.0 if f == 0 else -1.0  # finger 2 is the mirror image of finger 1
-        root = (sign * half_p, 0.0)
-        a = q[lower]
-        tip = (sign * (half_p + ll * math.cos(a)), ll * math.sin(a))
-        b = a + q[upper]
-        end = (
-            sign * (half_p + ll * math.cos(a) + lu * math.cos(b)),
-            ll * math.sin(a) + lu * math.sin(b),
-        )
-        names = BODY_NAMES[lower], BODY_NAMES[upper]
-        _capsule(markers, t, f"link_{names[0]}", *root, *tip, radius, height, (0.2, 0.45, 0.8))
-        _capsule(markers, t, f"link_{names[1]}", *tip, *end, radius, height, (0.3, 0.65, 0.9))
-    x, y, theta = engine.pose
-    disk = Marker()
-    disk.header.frame_id = FRAME
-    disk.header.stamp = t
-    disk.ns = "object"
-    disk.id = 0
-    disk.type = Marker.CYLINDER
-    disk.action = Marker.ADD
-    disk.pose.position.x = x
-    disk.pose.position.y = y
-    disk.pose.position.z = 0.5 * height
-    disk.pose.orientation.z = math.sin(0.5 * theta)
-    disk.pose.orientation.w = math.cos(0.5 * theta)
-    disk.scale.x = disk.scale.y = 2.0 * inputs.R
-    disk.scale.z = height
-    disk.color.r, disk.color.g, disk.color.b, disk.color.a = 0.85, 0.55, 0.2, 1.0
-    mark = Marker()  # a radius drawn on top of the disk shows its rotation
-    mark.header = disk.header
-    mark.ns = "object"
-    mark.id = 1
-    mark.type = Marker.CUBE
-    mark.action = Marker.ADD
-    mark.pose.position.x = x + 0.5 * inputs.R * math.cos(theta)
-    mark.pose.position.y = y + 0.5 * inputs.R * math.sin(theta)
-    mark.pose.position.z = height + 0.001
-    mark.pose.orientation = disk.pose.orientation
-    mark.scale.x = inputs.R
-    mark.scale.y = 0.1 * inputs.R
-    mark.scale.z = 0.002
-    mark.color.r = mark.color.g = mark.color.b = 0.1
-    mark.color.a = 1.0
-    markers += [disk, mark]
-    return MarkerArray(markers=markers)
 
 
 def status(

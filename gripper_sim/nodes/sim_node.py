@@ -40,6 +40,7 @@ from ..engine import Engine, pack_params
 from ..errors import InputError
 from ..params import BODY_NAMES, JOINT_NAMES, GraspInputs
 from . import messages as m
+from .markers import hand_markers_cdr
 from .pacing import TickLog, period_stats, sleep_until
 from .ros_params import (
     FIELDS,
@@ -398,8 +399,7 @@ class SimNode(Node):
         period = self._marker_period_ns
         wall = time.monotonic_ns()
         if period and self._clock_ns >= self._next_marker_ns and wall >= self._next_marker_wall:
-            stamp = m.stamp(self._clock_ns)
-            self._marker_pub.publish(m.hand_markers(self._trial_inputs, engine, stamp))
+            self._marker_pub.publish(hand_markers_cdr(self._trial_inputs, engine, t))
             self._next_marker_ns = self._clock_ns + period  # sim time, and at most as
             self._next_marker_wall = wall + period  # often in wall time (lockstep)
 
