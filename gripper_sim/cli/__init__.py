@@ -25,6 +25,8 @@ SUBCOMMANDS: tuple[str, ...] = (
     "optimize",
     "reproduce",
     "bag_recover",
+    "ros_sweep",
+    "sgr_from_bags",
 )
 
 

@@ -1,0 +1,133 @@
+"""`gripper-sim ros-sweep`: every start of the SGR grid through the ROS 2 nodes, recorded.
+
+Starts sim_node (lockstep), grasp_controller and the recorder (`split:=trial`) as child
+processes in a private ROS domain on loopback (ROS_DOMAIN_ID from the environment, else
+a free one), with the inputs of the shared flags (written to `<bags>/params.yaml` for both
+nodes), runs every non-interfering start of the grid (`--grid-step`, default 0.0125 S)
+with GraspClient, stops the nodes with SIGINT and writes `<bags>/manifest.json`. Then
+`gripper-sim sgr-from-bags <bags>` computes the SGR from the bags alone.
+
+stdout: two lines (what ran, where it is), or with `--json` one JSON object. Progress on
+stderr. Bad input: exit 2, one line, nothing started. Ctrl-C: the nodes are stopped, the
+bags recorded so far and the manifest are kept; exit 130. A trial that fails through ROS
+(timeout, a node that exits): the same, exit 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from datetime import datetime
+from pathlib import Path
+
+from ..errors import InputError
+from . import simulate as _simulate
+
+NAME = "ros-sweep"
+HELP = "Run the SGR grid through the ROS 2 nodes (lockstep) and record one bag per trial."
+
+__all__ = ["NAME", "HELP", "add_arguments", "run"]
+
+_UNUSED = ("out", "no_plots")  # simulate's output flags: ros-sweep writes into --bags
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    _simulate.add_arguments(parser)
+    parser.description = HELP + " --x/--y are ignored: every cell centre is a start."
+    parser.epilog = (
+        "Inputs: the reference (Table 2) < --config < flags, as for `simulate`. Writes into "
+        "--bags: one bag per trial (sweep_trialNNNN), params.yaml, logs/ and manifest.json."
+    )
+    for action in parser._actions:
+        if action.dest in _UNUSED:
+            action.help = argparse.SUPPRESS
+    parser.set_defaults(out=None, no_plots=None)
+    parser.add_argument(
+        "--bags",
+        metavar="DIR",
+        default=None,
+        help="new (or empty) output directory (default results/ros_sweep_YYYYmmdd_HHMMSS)",
+    )
+    parser.add_argument(
+        "--grid-step",
+        type=float,
+        default=None,
+        metavar="DELTA",
+        help="grid step Delta (m, or mm with --units paper); default 0.0125 S",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="wall-clock limit of one trial through ROS, s (default 60)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run `gripper-sim ros-sweep`; returns the exit status."""
+    from ..ros_sweep import run_ros_sweep
+
+    for dest in _UNUSED:
+        if getattr(args, dest, None):
+            flag = "--" + dest.replace("_", "-")
+            raise InputError(flag, getattr(args, dest), "not used by ros-sweep (give --bags DIR)")
+    inputs = _simulate.build_inputs(args)
+    step = args.grid_step
+    if step is not None:
+        if not math.isfinite(step) or step <= 0:
+            raise InputError("--grid-step", step, "must be a positive length")
+        if args.units == "paper":
+            step *= 1e-3
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        raise InputError("--timeout", args.timeout, "must be a positive number of seconds")
+    bags = Path(args.bags or f"results/ros_sweep_{datetime.now():%Y%m%d_%H%M%S}")
+    result = run_ros_sweep(inputs, bags, step, timeout=args.timeout, progress=not args.no_progress)
+    summary = result.summary()
+    if args.json:
+        _emit([json.dumps(summary)])
+    else:
+        c = result.counts
+        per = result.time_per_trial
+        each = f", {per:.2f} s per trial" if per is not None else ""
+        delta = result.starts.grid.step * 1e3
+        _emit(
+            [
+                f"ran {len(result.trials)} of {result.starts.n} starts through ROS "
+                f"({c['interfering']} interfering skipped, Delta = {delta:.2f} mm) in "
+                f"{result.wall_time:.1f} s{each}: {c['enveloping']} enveloping, "
+                f"{c['non_enveloping']} non-enveloping, {c['failed']} failed",
+                f"bags and manifest in {bags}; SGR from them: gripper-sim sgr-from-bags {bags}",
+            ]
+        )
+    if result.missing_bags:
+        sys.stderr.write(
+            f"gripper-sim ros-sweep: warning: no bag of {len(result.missing_bags)} trials (first "
+            f"{result.missing_bags[0]}): the recorder missed their /trial_id and filed their "
+            "messages in an earlier trial's bag, where sgr-from-bags finds their outcomes\n"
+        )
+    if result.status == "interrupted":
+        sys.stderr.write(
+            f"gripper-sim ros-sweep: interrupted after {len(result.trials)} of "
+            f"{result.starts.n} starts; nodes stopped, bags and manifest kept in {bags}\n"
+        )
+        return 130
+    if result.status != "complete":
+        sys.stderr.write(f"gripper-sim ros-sweep: error: {result.error}\n")
+        return 1
+    return 0
+
+
+def _emit(lines: list[str]) -> None:
+    """Write `lines` to stdout; a closed pipe (e.g. `| head -1`) ends the output quietly."""
+    try:
+        sys.stdout.write("".join(line + "\n" for line in lines))
+        sys.stdout.flush()
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
