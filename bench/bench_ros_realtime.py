@@ -82,7 +82,9 @@ def main() -> int:
         cpu0 = {k: cpu_s(proc.pid) for k, proc in procs.items()}
         begin = time.perf_counter_ns()
         k = 0
+        boundaries: list[int] = []
         while time.perf_counter_ns() - begin < args.duration * 1e9:
+            boundaries.append(time.perf_counter_ns())
             result = client.grasp_at(*STARTS[k % len(STARTS)], timeout=300.0)
             outcomes[result.outcome] = outcomes.get(result.outcome, 0) + 1
             k += 1
@@ -114,6 +116,10 @@ def main() -> int:
         f"max {stats['max_ms']:.3f} ms"
     )
     print(f"  late ticks: {int(stats['late'])} ({100 * stats['late_fraction']:.3f} %)")
+    periods = np.diff(window)
+    late_at = window[1:][periods > LATE_FACTOR * NOMINAL_NS]
+    near = sum(int(np.any(np.abs(np.asarray(boundaries) - t) < 100_000_000)) for t in late_at)
+    print(f"    of which within 0.1 s of a grasp start (set start, reset, start_grasp): {near}")
     print(f"  grasps: {sum(outcomes.values())} {outcomes}")
     for name, seconds in cpu.items():
         print(f"  CPU {name}: {100 * seconds / span_s:.0f} % of one core")

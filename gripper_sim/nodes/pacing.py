@@ -9,13 +9,22 @@ wakes 50-100 us late and a ROS timer drifts and misses ticks (docs/ROS.md, "sim_
 from __future__ import annotations
 
 import itertools
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["SPIN_NS", "LATE_FACTOR", "sleep_until", "TickLog", "period_stats"]
+__all__ = [
+    "SPIN_NS",
+    "LATE_FACTOR",
+    "sleep_until",
+    "middleware_threads",
+    "set_priority",
+    "TickLog",
+    "period_stats",
+]
 
 SPIN_NS = 200_000  # busy-wait the last 0.2 ms before a deadline
 #: A tick is late when it starts more than this many nominal periods after the previous one.
@@ -30,6 +39,31 @@ def sleep_until(deadline_ns: int) -> None:
         time.sleep((left - SPIN_NS) * 1e-9)
     while time.perf_counter_ns() < deadline_ns:
         pass
+
+
+def middleware_threads(prefix: str = "dds.") -> list[int]:
+    """Thread ids of this process whose name starts with `prefix` (Fast DDS's threads)."""
+    tids = []
+    try:
+        tasks = list(Path("/proc/self/task").iterdir())
+    except OSError:
+        return []
+    for task in tasks:
+        try:
+            if (task / "comm").read_text().startswith(prefix):
+                tids.append(int(task.name))
+        except (OSError, ValueError):
+            continue
+    return tids
+
+
+def set_priority(tid: int, priority: int) -> None:
+    """SCHED_FIFO at `priority` for thread `tid` (0: the calling thread), or normal
+    scheduling for priority 0 (OSError when not permitted)."""
+    policy = os.SCHED_FIFO if priority > 0 else os.SCHED_OTHER
+    if os.sched_getscheduler(tid) == policy and os.sched_getparam(tid).sched_priority == priority:
+        return
+    os.sched_setscheduler(tid, policy, os.sched_param(priority))
 
 
 def period_stats(starts: npt.NDArray[np.int64], period_ns: int) -> dict[str, float]:

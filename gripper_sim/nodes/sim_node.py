@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 import sys
 import threading
 import time
@@ -41,7 +40,7 @@ from ..errors import InputError
 from ..params import BODY_NAMES, JOINT_NAMES, GraspInputs
 from . import messages as m
 from .markers import hand_markers_cdr
-from .pacing import TickLog, period_stats, sleep_until
+from .pacing import TickLog, middleware_threads, period_stats, set_priority, sleep_until
 from .ros_params import (
     FIELDS,
     START_FIELDS,
@@ -533,24 +532,24 @@ class SimNode(Node):
         self._executor_priority()
 
     def _executor_priority(self) -> None:
-        """In realtime mode the executor's thread gets SCHED_FIFO a step below the
-        real-time thread (other processes must not preempt it while it holds the GIL the
-        real-time thread waits for); in lockstep mode it runs flat out, so it keeps normal
-        scheduling (a FIFO thread at 100 % would starve the recorder). Called in that
-        thread: at start and from the `mode` parameter callback."""
+        """Scheduling for the current mode. In realtime mode (with `realtime_priority` p)
+        the executor's thread gets SCHED_FIFO p - 1 and the middleware's threads p - 2:
+        otherwise another process could preempt one of them while it holds the GIL or a
+        DDS lock that the real-time thread is waiting for. In lockstep mode they run flat
+        out, so they keep normal scheduling (FIFO threads at 100 % would starve e.g. the
+        recorder). Called in the executor's thread: at start and from the `mode` callback."""
         priority = int(self._param("realtime_priority"))
-        if priority > 1 and self._mode == "realtime":
-            self._set_priority(priority - 1, "executor thread")
-        elif priority > 1:
-            self._set_priority(0, "executor thread")
-
-    def _set_priority(self, priority: int, thread: str) -> None:
-        """SCHED_FIFO at `priority` (0: normal scheduling) for the calling thread."""
-        policy = os.SCHED_FIFO if priority > 0 else os.SCHED_OTHER
-        if os.sched_getscheduler(0) == policy and os.sched_getparam(0).sched_priority == priority:
+        if priority <= 0:
             return
+        realtime = self._mode == "realtime"
+        self._set_priority(0, max(priority - 1, 1) if realtime else 0, "executor thread")
+        for tid in middleware_threads():
+            self._set_priority(tid, max(priority - 2, 1) if realtime else 0, "DDS threads")
+
+    def _set_priority(self, tid: int, priority: int, thread: str) -> bool:
+        """SCHED_FIFO `priority` (0: normal scheduling) for thread `tid` (0: this one)."""
         try:
-            os.sched_setscheduler(0, policy, os.sched_param(priority))
+            set_priority(tid, priority)
         except OSError as exc:
             self.get_logger().warning(
                 f"realtime_priority: SCHED_FIFO {priority} refused for the {thread} "
@@ -558,9 +557,8 @@ class SimNode(Node):
                 "CAP_SYS_NICE or an rtprio limit, or set realtime_priority:=0)",
                 once=True,
             )
-        else:
-            what = f"SCHED_FIFO priority {priority}" if priority else "normal scheduling"
-            self.get_logger().info(f"{thread}: {what}")
+            return False
+        return True
 
     def _realtime_tick(self) -> None:
         """One tick of the real-time loop (lock held)."""
@@ -575,7 +573,9 @@ class SimNode(Node):
         self._publish_state()
 
     def _realtime_loop(self) -> None:
-        self._set_priority(int(self._param("realtime_priority")), "real-time thread")
+        priority = int(self._param("realtime_priority"))
+        if priority > 0 and self._set_priority(0, priority, "real-time thread"):
+            self.get_logger().info(f"real-time thread: SCHED_FIFO priority {priority}")
         deadline = 0
         last_diagnostics = time.perf_counter_ns()
         while not self._stopping.is_set():
