@@ -67,10 +67,29 @@ __all__ = [
     "StudyRun",
     "run_study",
     "Profile",
-    "Analysis",
+    "profile",
+    "adjacent_pairs",
+    "Trend",
+    "trend",
+    "monotone_steps",
     "critical_omega",
+    "Crescent",
     "crescent",
+    "RadiusRange",
+    "radius_range",
+    "OmegaCurve",
+    "LrOptimum",
+    "Analysis",
     "analyse",
+    "summary_json",
+    "FIGURES",
+    "draw_map",
+    "draw_final",
+    "write_figures",
+    "HEADLINES",
+    "Row",
+    "headline_rows",
+    "render_document",
     "RUNS_FILE",
 ]
 
@@ -379,6 +398,7 @@ class StudyRun:
     cpu_count: int
     command: str = ""
     previous_runs: list[dict[str, Any]] = field(default_factory=list)
+    load_average: tuple[float, float] = (math.nan, math.nan)  # 1-min load, start and end
 
     def points(self, family: str) -> list[PointResult]:
         """Every point of a family, all parts, in plan order."""
@@ -444,6 +464,7 @@ def run_study(
 ) -> StudyRun:
     """Run (or resume) every sweep and map of the study into `out`; progress to `log`."""
     t0 = time.perf_counter()
+    load0 = os.getloadavg()[0]
     say = log if log is not None else _stderr_log(t0)
     directory = Path(out)
     directory.mkdir(parents=True, exist_ok=True)
@@ -543,18 +564,19 @@ def run_study(
     say(f"reproduce ({config.mode}): done in {wall:.1f} s "
         f"({sum(computed.values())} computed, {sum(reused.values())} reused)")
     started_at = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    load = (load0, os.getloadavg()[0])
     entry = {
         "mode": config.mode, "finished": started_at, "wall_time": wall,
         "computed": sum(computed.values()), "reused": sum(reused.values()),
         "executor": ev.description, "cpu_count": os.cpu_count() or 1, "command": command,
-        "timings": timings,
+        "timings": timings, "load_average": list(load),
     }
     runs = _record_run(directory, entry)
     return StudyRun(
         config=config, families=families, sweeps=sweeps, maps=got, map_points=points,
         trials=trials, timings=timings, computed=computed, reused=reused, wall_time=wall,
         executor=ev.description, started=started_at, cpu_count=os.cpu_count() or 1,
-        command=command, previous_runs=runs[:-1],
+        command=command, previous_runs=runs[:-1], load_average=load,
     )
 
 
@@ -696,30 +718,53 @@ def critical_omega(
 
 @dataclass(frozen=True)
 class Crescent:
-    """The shape of a successful region: y of successful starts against |x|."""
+    """The shape of a successful region: its edges in y against |x| (Fig. 15)."""
 
     n: int
-    slope: float  # d y_i / d |x_i| of a least-squares line
-    y_inner: float  # m, mean y_i of successful starts with |x_i| in the inner third
-    y_outer: float  # m, ... in the outer third
+    columns: int  # grid columns |x_i| with a successful start
+    top_slope: float  # d y_top / d |x_i|: the upper edge (highest successful y per column)
+    bottom_slope: float  # the same for the lower edge
+    top_centre: float  # m, upper edge in the column nearest the centreline
+    top_outer: float  # m, upper edge in the outermost column
+    clipped: int  # columns whose lower edge is the lowest start free of the hand
     x_max: float  # m, largest |x_i| of a successful start
+
+    @property
+    def shape(self) -> str:
+        """'crescent', 'dome' (the lower edge is the interference band) or 'other'."""
+        if self.columns < 3 or math.isnan(self.top_slope):
+            return "other"
+        if self.top_slope >= 0.0:
+            return "other"
+        if 2 * self.clipped >= self.columns:
+            return "dome"
+        return "crescent" if self.bottom_slope < 0.0 else "other"
 
 
 def crescent(res: SGRResult) -> Crescent:
-    """How the successful starts' y changes away from the centreline (Fig. 15)."""
+    """The upper and lower edges of the successful region against |x| (Fig. 15)."""
     ok = res.outcome == L.OUTCOME_ENVELOPING
-    x = np.abs(res.grid.x[ok])
-    y = res.grid.y[ok]
-    if x.size < 3 or float(np.ptp(x)) == 0.0:
-        return Crescent(int(x.size), math.nan, math.nan, math.nan,
-                        float(x.max()) if x.size else math.nan)
-    slope = float(np.polyfit(x, y, 1)[0])
-    xm = float(x.max())
-    inner = y[x <= xm / 3.0]
-    outer = y[x >= 2.0 * xm / 3.0]
-    return Crescent(int(x.size), slope,
-                    float(inner.mean()) if inner.size else math.nan,
-                    float(outer.mean()) if outer.size else math.nan, xm)
+    free = res.outcome != L.OUTCOME_INTERFERING
+    ax = np.round(np.abs(res.grid.x) / res.grid.step * 2.0).astype(np.int64)
+    cols = sorted(set(ax[ok].tolist()))
+    if not cols:
+        return Crescent(0, 0, math.nan, math.nan, math.nan, math.nan, 0, math.nan)
+    xs, tops, bots, clipped = [], [], [], 0
+    for c in cols:
+        sel = ok & (ax == c)
+        y = res.grid.y[sel]
+        lowest_free = float(res.grid.y[free & (ax == c)].min())
+        xs.append(c * res.grid.step / 2.0)
+        tops.append(float(y.max()))
+        bots.append(float(y.min()))
+        clipped += int(bots[-1] <= lowest_free + 1e-12)
+    if len(cols) >= 2:
+        top_slope = float(np.polyfit(xs, tops, 1)[0])
+        bottom_slope = float(np.polyfit(xs, bots, 1)[0])
+    else:
+        top_slope = bottom_slope = math.nan
+    return Crescent(int(np.count_nonzero(ok)), len(cols), top_slope, bottom_slope, tops[0],
+                    tops[-1], clipped, xs[-1])
 
 
 @dataclass(frozen=True)
@@ -795,15 +840,13 @@ class Analysis:
     r_crit_over_s: float
     fig16: RadiusRange
     fig16_zero_below_crit: bool
-    fig16_positive_below_crit: tuple[float, ...]  # R / S below R_crit with SGR > 0
+    fig16_positive_below_crit: tuple[float, ...]  # R / S at or below R_crit with SGR > 0
     fig18: dict[float, RadiusRange]  # P/S -> range
     fig18_trend: Trend  # SGR along P at fixed R
     new_design: RadiusRange
     lr_optima: tuple[LrOptimum, ...]
     compare: dict[str, SGRResult]
     enveloping_contacts: dict[str, dict[str, int]]  # map -> contact set -> count
-    slow_points: tuple[tuple[str, str, float, float], ...]  # family, label, s, M steps/s
-    reference_rate: float  # M trial-steps/s of the reference map
 
 
 def _profile_1d(points: Sequence[PointResult], name: str) -> Profile:
@@ -864,7 +907,7 @@ def analyse(run: StudyRun) -> Analysis:
     p16 = run.sweeps["fig16_R"]["L_r_0.75"].results
     r16 = [_f(r.point.value("R_over_Rcrit")) * r_crit for r in p16]
     fig16 = radius_range(r16, [r.sgr for r in p16])
-    below = [(x, r.sgr) for x, r in zip(r16, p16, strict=True) if x < r_crit * (1 - 1e-9)]
+    below = [(x, r.sgr) for x, r in zip(r16, p16, strict=True) if x <= r_crit * (1 + 1e-9)]
     p18 = run.points("fig18_P_R")
     fig18: dict[float, RadiusRange] = {}
     for P in sorted({_f(r.point.value("P_over_S")) for r in p18}):
@@ -888,15 +931,6 @@ def analyse(run: StudyRun) -> Analysis:
                     lambda v: f"P = {v:g} S")
     compare = {k: v for k, v in run.maps.items()
                if k.startswith(("conventional_R", "new_R"))}
-    slow = []
-    for fam in run.families:
-        for r in run.points(fam.key):
-            w = _f(r.summary.get("wall_time"))
-            n = _f(r.summary.get("trial_steps"))
-            if w > 0 and n > 0:
-                slow.append((fam.key, r.point.label(), w, n / w / 1e6))
-    slow.sort(key=lambda t: t[3])
-    rm = run.maps["reference_impulse"]
     return Analysis(
         run=run,
         ref={"impulse": run.maps["reference_impulse"], "paper": run.maps["reference_paper"]},
@@ -923,8 +957,6 @@ def analyse(run: StudyRun) -> Analysis:
         lr_optima=tuple(lr),
         compare=compare,
         enveloping_contacts={k: _contact_sets(v) for k, v in run.maps.items()},
-        slow_points=tuple(slow[:8]),
-        reference_rate=rm.steps / rm.wall_time / 1e6 if rm.wall_time > 0 else math.nan,
     )
 
 
@@ -1021,10 +1053,22 @@ def draw_final(ax: Any, trial: Trial, title: str) -> None:
     draw_hand(ax, trial.inputs, trial.q[-1], float(trial.x[-1]), float(trial.y[-1]),
               float(trial.theta[-1]), contacts=trial.final_contact, forces=forces)
     r = trial.inputs.workspace_radius * MM
+    top = (float(trial.y[-1]) + trial.inputs.R) * MM
     ax.set_xlim(-0.75 * r, 0.75 * r)
-    ax.set_ylim(-0.08 * r, 1.03 * r)
+    ax.set_ylim(-0.08 * r, max(1.03 * r, top + 0.04 * r))
     ax.set_aspect("equal", adjustable="box")
     ax.tick_params(labelsize=7)
+    if trial.inputs.R < 0.04 * trial.inputs.S:  # a small disk: zoom in on it
+        ins = ax.inset_axes((0.62, 0.55, 0.36, 0.36))
+        draw_hand(ins, trial.inputs, trial.q[-1], float(trial.x[-1]), float(trial.y[-1]),
+                  float(trial.theta[-1]), contacts=trial.final_contact, forces=forces,
+                  workspace=False, scale_note=False)
+        cx, cy, h = float(trial.x[-1]) * MM, float(trial.y[-1]) * MM, 4.0 * trial.inputs.R * MM
+        ins.set_xlim(cx - h, cx + h)
+        ins.set_ylim(cy - h, cy + h)
+        ins.set_aspect("equal", adjustable="box")
+        ins.tick_params(labelsize=5)
+        ins.set_title("zoom", fontsize=6)
     a = np.degrees(trial.alpha[-1])
     ax.set_title(
         f"{title}\n{trial.outcome.replace('_', '-')} ({'+'.join(trial.contacts) or 'no contact'})"
@@ -1066,16 +1110,20 @@ def _fig12(a: Analysis, path: Path) -> None:
     fig = _figure(10.0, 4.0)
     ax = fig.add_subplot(1, 2, 1)
     p = a.fig12
-    ax.plot(p.values, p.peak, "o-", color=_GREEN)
-    for v, s, arg in zip(p.values, p.peak, p.argmax, strict=True):
-        if arg:
-            ax.annotate(f"L_r {np.mean(arg):.2f}", (v, s), textcoords="offset points",
-                        xytext=(0, 6), ha="center", fontsize=7)
-    ax.margins(y=0.15)
+    ax.plot(p.values, p.peak, "o-", color=_GREEN, label="peak SGR")
+    axr = ax.twinx()
+    xs = [v for v, arg in zip(p.values, p.argmax, strict=True) for _ in arg]
+    ys = [x for arg in p.argmax for x in arg]
+    axr.plot(xs, ys, "s", color=_GREY, ms=4, mfc="none", label="L_r of the peak (all ties)")
+    axr.set_ylim(0.0, 1.05)
+    axr.set_ylabel("L_r of the peak", color=_GREY)
     ax.set_xlabel("offset E / S (E_1 = E_2 = P_O = E)")
     ax.set_ylabel("peak SGR over L_r")
     ax.grid(alpha=0.3)
-    ax.set_title("Fig. 12: peak SGR vs E (labels: L_r of the peak)", fontsize=9)
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = axr.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=7.5, loc="lower center")
+    ax.set_title("Fig. 12: peak SGR vs E", fontsize=9)
     ax = fig.add_subplot(1, 2, 2)
     pts = a.run.points("fig12_E")
     cmap = _cmap("viridis")
@@ -1216,13 +1264,18 @@ def _fig19(a: Analysis, path: Path) -> None:
     fig = _figure(6.5, 4.0)
     ax = fig.add_subplot(1, 1, 1)
     keys = sorted(a.fig18)
-    ax.plot(keys, [a.fig18[k].q / math.pi for k in keys], "o-", color=_BLUE)
+    ax.plot(keys, [a.fig18[k].q / math.pi for k in keys], "o-", color=_BLUE,
+            label="Q_grasp, all radii with SGR > 0")
+    ax.plot(keys, [_q_from_crit(a.fig18[k], _r_crit_of(k)) / math.pi for k in keys], "s--",
+            color=_RED, label="counted from R_crit = (P - 2E)/2 (the paper's reading)")
+    ax.legend(fontsize=7.5, loc="lower left")
     for k in keys:
         rr = a.fig18[k]
         ax.annotate(f"{rr.r_min:g}-{rr.r_max:g} S", (k, rr.q / math.pi),
                     textcoords="offset points", xytext=(0, 6), ha="center", fontsize=7)
     ax.set_xlabel("palm width P / S (span S fixed)")
-    ax.set_ylabel("Q_grasp / pi = (R_max - R_min) / S")
+    ax.set_ylabel("Q_grasp / pi = Delta R / S")
+    ax.margins(y=0.15)
     ax.grid(alpha=0.3)
     ax.set_title("Fig. 19: grasping ability vs P (labels: radii with SGR > 0)", fontsize=9)
     fig.savefig(path)
@@ -1509,8 +1562,8 @@ def _row_lr_slow(a: Analysis) -> Row:
     ours = (f"L_r = {slow:g} ({tmax:.3f} s, first_contact = impulse); L_r = {_g(slow_p)} "
             "with first_contact = paper")
     why = (f"Mean successful grasp times range {tmin:.2f}-{tmax:.2f} s over L_r; within 2 % of "
-           f"the slowest for L_r {min(close):g} to {max(close):g}, so the maximum is shallow "
-           f"and rests on the few starts near the edge of the successful region. Our slowest "
+           f"the slowest for L_r {min(close):g} to {max(close):g}, so the maximum is shallow. "
+           "Our slowest "
            f"L_r lies {shift_t:+.2f} from the paper's 0.65 and our SGR optimum "
            f"{_p(shift_s, 2)} from 0.75")
     if not math.isnan(shift_s) and shift_s * shift_t > 0:
@@ -1579,20 +1632,32 @@ def _row_mu(a: Analysis) -> Row:
     p = a.fig13
     t, tt = a.fig13_trend, a.fig13_time_trend
     high = [v for v in p.values if a.fig13_F_r.get(v, 0.4) > 0.4 + 1e-12]
+    ts = monotone_steps(p.time)
+    t0, t1 = p.time[0], p.time[-1]
+    change = (t1 - t0) / t0 if t0 > 0 else math.nan
     ours = (f"peak SGR {_p(p.peak[0])} at mu_S = {p.values[0]:g} to {_p(p.peak[-1])} at "
-            f"{p.values[-1]:g}: SGR {t.verdict} ({t.text()}); mean grasp time at the peak "
-            f"{_p(p.time[0], 2)} s to {_p(p.time[-1], 2)} s: {tt.verdict} ({tt.text()})")
+            f"{p.values[-1]:g}: SGR {t.phrase} ({t.text()}); mean grasp time at the peak "
+            f"{_p(t0, 2)} s to {_p(t1, 2)} s ({change:+.1%}; falls in {ts[1]}, rises in "
+            f"{ts[0]} of {sum(ts)} steps); at the same L_r over all L_r: time {tt.phrase} "
+            f"({tt.text()})")
     steps = monotone_steps(p.peak)
-    parts = [("Agrees" if t.verdict == "rises" else "Differs") + " for SGR and "
-             + ("agrees" if tt.verdict == "falls" else "differs") + " for the time."]
+    time_word = ("agrees" if change < 0 else "differs") + " for the time at the peak (" + (
+        "a slight fall from first to last, not step by step" if change < 0 and ts[0] > 0
+        else "it falls" if change < 0 else "it does not fall") + ")"
+    parts = [("Agrees" if t.verdict == "rises" else "Differs") + f" for SGR and {time_word}."]
+    if tt.verdict != "falls":
+        parts.append(f"Compared at the same L_r instead of at each mu_S's peak, the mean time "
+                     f"{tt.phrase} with mu_S (which starts succeed changes with mu_S, and the "
+                     "mean over them with it)" + (
+                         ", so the paper's 'slightly reducing' holds only at the peak here."
+                         if change < 0 else "."))
     parts.append(f"Peak SGR rises in {steps[0]} and falls in {steps[1]} of {sum(steps)} steps "
                  f"between neighbouring mu_S; F_r = {c.high_mu_F_r:g} at mu_S = "
                  f"{', '.join(f'{v:g}' for v in high) or 'none'} (above {c.high_mu_above:g}), "
                  "as the paper does.")
     peaks = sorted({x for arg in p.argmax for x in arg})
     parts.append(f"Peak L_r over mu_S: {', '.join(f'{v:g}' for v in peaks) or 'n/a'}. The "
-                 "paper gives only the trend in the text; the time trend is tested between "
-                 "neighbouring mu_S at the same L_r, where both have successful grasps.")
+                 "paper gives only the trends in the text, no values.")
     return Row("mu_S", "", "", ours,
                f"reference with mu_S {_list(c.mu_S)} (F_r = {c.high_mu_F_r:g} above "
                f"{c.high_mu_above:g}), each with L_r {_list(c.L_r)}; "
@@ -1638,22 +1703,35 @@ def _row_omega(a: Analysis) -> Row:
                " ".join(parts))
 
 
+def _shape_text(cr: Crescent) -> str:
+    if cr.columns == 0:
+        return "no successful start"
+    words = {"crescent": "crescent-shaped", "dome": "a dome cut off flat at the bottom",
+             "other": "neither crescent nor dome"}[cr.shape]
+    return (f"{words}: the upper edge falls from y_i = {cr.top_centre * MM:.1f} mm next to "
+            f"the centreline to {cr.top_outer * MM:.1f} mm at |x_i| = {cr.x_max * MM:.1f} mm "
+            f"(slope {_p(cr.top_slope, 2)}); the lower edge has slope {_p(cr.bottom_slope, 2)} "
+            f"and is the lowest start free of the hand in {cr.clipped} of {cr.columns} columns")
+
+
 def _row_nylon(a: Analysis) -> Row:
     c = a.run.config
     cr = a.nylon_crescent
     s = a.nylon.sgr
     si = a.ref["impulse"].sgr
-    shape = ("crescent: successful starts lie lower away from the centreline"
-             if cr.slope < 0 else "no crescent: successful starts do not lie lower away from "
-             "the centreline") if not math.isnan(cr.slope) else "too few successful starts"
-    ours = (f"SGR = {s:.3f}; {shape} (mean y_i {_g(cr.y_inner * MM)} mm in the inner third of "
-            f"|x_i|, {_g(cr.y_outer * MM)} mm in the outer third; slope dy_i/d|x_i| = "
-            f"{_p(cr.slope, 2)})")
+    ours = f"SGR = {s:.3f}; region: {_shape_text(cr)}"
     why = (f"Ours is {_ratio_text(s, PAPER_SGR_NYLON)}, against {_ratio_text(si, PAPER_SGR_REF)}"
            f" at the reference (row 1): the same systematic offset. Nylon changes SGR by "
-           f"{s - si:+.3f} from the reference here, by +0.007 in the paper. The shape follows "
-           "section 6.2.5's explanation: starts away from the centreline must start lower to "
-           "arrive in the right y-range after rolling up the link.")
+           f"{s - si:+.3f} from the reference here, by +0.007 in the paper.")
+    if cr.top_slope < 0:
+        why += (" The upper edge falls away from the centreline as section 6.2.5 explains "
+                "(starts off the centreline must start lower to arrive in the right y-range "
+                "after rolling up the link).")
+    if cr.shape == "dome":
+        why += (" The lower edge here is the band of starts that overlap the open hand "
+                "(y_i < R + E), so ours is cut off flat; whether the paper's region reaches lower "
+                "at the sides (its crescent) because of other link or palm shapes cannot be "
+                "told from the text.")
     return Row("nylon", "", "", ours,
                f"reference with mu_S = {c.nylon_mu_S:g}, omega = {c.nylon_omega:g} rad/s, "
                f"L_r = 0.75, t_max = {t_max_for(c.nylon_omega, c.t_max_unit):g} s; "
@@ -1716,10 +1794,10 @@ def _row_r_crit(a: Analysis) -> Row:
     rc = a.r_crit_over_s
     pos = a.fig16_positive_below_crit
     rr = a.fig16
-    below = [(x, s) for x, s in zip(rr.r_over_s, rr.sgr, strict=True) if x < rc - 1e-12]
+    below = [(x, s) for x, s in zip(rr.r_over_s, rr.sgr, strict=True) if x <= rc + 1e-12]
     if pos:
-        ours = (f"R_crit = {rc:g} S = {rc * 400:.0f} mm (Eq. 24); but SGR > 0 below it: "
-                + ", ".join(f"{s:.3f} at R = {x:g} S" for x, s in below))
+        ours = (f"R_crit = {rc:g} S = {rc * 400:.0f} mm (Eq. 24); but SGR > 0 at radii at or "
+                "below it: SGR " + ", ".join(f"{s:.3f} at R = {x:g} S" for x, s in below))
         why = (_below_crit_text(a) + " Every pair of adjacent contact normals is less than "
                "pi apart, so the translational form-closure test (section 2.4.1, MODEL.md 5.4) "
                "counts these as enveloping, although Fig. 17's argument says it cannot happen. "
@@ -1730,7 +1808,7 @@ def _row_r_crit(a: Analysis) -> Row:
                "which unstated choice of the paper excludes them (a joint stop, square ends, "
                "a different form-closure test) cannot be decided from the text.")
     else:
-        ours = (f"R_crit = {rc:g} S; SGR = 0 at every radius tried below it ("
+        ours = (f"R_crit = {rc:g} S; SGR = 0 at every radius tried at or below it ("
                 + ", ".join(f"{x:g} S" for x, _ in below) + ")")
         why = "Agrees: no enveloping grasp below R_crit in this model either."
     return Row("r_crit", "", "", ours,
@@ -1816,6 +1894,16 @@ def _row_q(a: Analysis) -> Row:
                f"{_cells(c.fine_over_S, 0.4)}", why)
 
 
+def _q_from_crit(rr: RadiusRange, r_crit: float) -> float:
+    """Q_grasp counted from R_crit as the paper does: pi (R_max - max(R_min, R_crit)) / S."""
+    return math.pi * max(0.0, rr.r_max - max(rr.r_min, r_crit)) if rr.any else 0.0
+
+
+def _r_crit_of(p_over_s: float) -> float:
+    ref = conventional_base()
+    return max(0.0, 0.5 * (p_over_s - (ref.E_1 + ref.E_2) / ref.S))
+
+
 def _row_palm(a: Analysis) -> Row:
     c = a.run.config
     keys = sorted(a.fig18)
@@ -1824,9 +1912,13 @@ def _row_palm(a: Analysis) -> Row:
     t = a.fig18_trend
     q_steps = monotone_steps(qs)
     s_steps = monotone_steps(peaks)
+    qc = [_q_from_crit(a.fig18[k], _r_crit_of(k)) / math.pi for k in keys]
+    qc_steps = monotone_steps(qc)
+    tops = [a.fig18[k].r_max for k in keys]
     ours = ("peak SGR over R: " + ", ".join(f"{s:.3f} (P = {k:g} S)" for k, s in zip(keys, peaks,
                                                                                       strict=True))
             + "; Q_grasp/pi: " + ", ".join(f"{q:.2f}" for q in qs)
+            + " (from R_crit: " + ", ".join(f"{q:.2f}" for q in qc) + ")"
             + f"; SGR along P at fixed R: {t.phrase} ({t.text()})")
     agree_s = t.verdict == "falls"
     agree_q = q_steps[1] > 0 and q_steps[0] == 0
@@ -1836,6 +1928,13 @@ def _row_palm(a: Analysis) -> Row:
         + f" as P grows at fixed R; the peak over R falls in {s_steps[1]} of {sum(s_steps)} "
         "steps) and " + ("agrees" if agree_q else "differs") + " for Q_grasp (it falls in "
         f"{q_steps[1]}, rises in {q_steps[0]} of {sum(q_steps)} steps as P grows).",
+        f"Every palm grasps from R = {min(a.fig18[k].r_min for k in keys):g} S (below its "
+        "R_crit, row 8), so Q_grasp here follows the upper end, R_max = "
+        + ", ".join(f"{v:g}" for v in tops) + " S for P = "
+        + ", ".join(f"{k:g}" for k in keys) + " S. Counted from each palm's R_crit as the "
+        "paper does (Eq. 24): Q_grasp/pi = " + ", ".join(f"{v:.2f}" for v in qc)
+        + f", falling in {qc_steps[1]} and rising in {qc_steps[0]} of {sum(qc_steps)} steps "
+        "as P grows.",
         f"Radius resolution {_list(c.R_over_S)} S at Delta = {c.fine_over_S:g} S: "
         "a radius whose region is smaller than a cell or two can read SGR = 0, which makes "
         "the Q_grasp ends coarse (one radius step). The lower ends are affected by the "
@@ -1920,9 +2019,12 @@ def _guidelines(a: Analysis) -> list[str]:
         out.append(f"(i) Link ratio: SGR is highest at L_r = {_lr_text(arg)}, a lower-to-upper "
                    f"link ratio of about {ratio} (Fig. 11; the paper: 3:1).")
     t, tp = a.fig12_trend, a.fig12_trend_positive
+    singular = (a.fig12.values and a.fig12.values[0] == 0.0 and len(a.fig12.peak) > 1
+                and a.fig12.peak[0] < max(a.fig12.peak[1:]))
     if t.verdict == "falls":
         out.append(f"(ii) Offset: SGR falls as E grows ({t.text()}): make E as small as "
-                   "possible.")
+                   "possible" + (" but not zero (E = 0 is singular here, row 4)." if singular
+                                 else "."))
     elif tp.verdict == "falls":
         out.append(f"(ii) Offset: for E > 0, SGR falls as E grows ({tp.text()}): make E small; "
                    f"but E = 0 itself is singular here (row 4; over all E: {t.phrase}).")
@@ -1979,8 +2081,12 @@ def _run_table(run: StudyRun) -> list[str]:
     return lines
 
 
-def render_document(a: Analysis, figures: Mapping[str, str], fig_prefix: str) -> str:
-    """docs/REPRODUCTION.md: settings, run times, the headline table and every figure."""
+def render_document(a: Analysis, figures: Mapping[str, str], fig_prefix: str,
+                    figures_time: float | None = None) -> str:
+    """docs/REPRODUCTION.md: settings, run times, the headline table and every figure.
+
+    `figures_time`: seconds spent drawing the figures after the run, if measured.
+    """
     run = a.run
     c = run.config
 
@@ -2002,13 +2108,21 @@ def render_document(a: Analysis, figures: Mapping[str, str], fig_prefix: str) ->
     w(f"* Command: `{run.command or 'gripper-sim reproduce'}`; wall time of this run "
       f"**{run.wall_time:.0f} s** ({run.wall_time / 60:.1f} min) on {run.cpu_count} cores, "
       f"executor `{run.executor}`; {sum(run.computed.values())} grid evaluations computed, "
-      f"{sum(run.reused.values())} reused from the stores.")
+      f"{sum(run.reused.values())} reused from the stores"
+      + ("" if figures_time is None else
+         f"; the figures and this document took {figures_time:.0f} s more (command total "
+         f"{run.wall_time + figures_time:.0f} s)")
+      + ". The machine is shared: 1-minute "
+      f"load average {run.load_average[0]:.1f} at the start and {run.load_average[1]:.1f} at "
+      "the end of the run.")
     others = [r for r in run.previous_runs if r.get("mode") != c.mode]
     if others:
         prev = others[-1]
+        la = prev.get("load_average") or [math.nan, math.nan]
         w(f"* Last `{prev.get('mode')}` run recorded in the same store: "
           f"{float(prev.get('wall_time', 0.0)):.0f} s ({prev.get('computed')} computed, "
-          f"{prev.get('reused')} reused, finished {prev.get('finished')}).")
+          f"{prev.get('reused')} reused, finished {prev.get('finished')}, load average "
+          f"{float(la[0]):.1f} to {float(la[1]):.1f}).")
     w("* Sweeps are stored point by point (`<out>/<family>/<part>/points.jsonl`, keyed by the "
       "full inputs, grid step and model source), so an interrupted run resumes where it "
       "stopped; start-by-start maps are kept as `<out>/maps/<key>.npz`.")
@@ -2129,11 +2243,9 @@ def render_document(a: Analysis, figures: Mapping[str, str], fig_prefix: str) ->
     w("")
     w(img("fig15", "Fig. 15"))
     w("")
-    cr = a.nylon_crescent
-    w(f"SGR = {a.nylon.sgr:.4f} ({a.nylon.counts['enveloping']} enveloping starts). Successful "
-      f"starts: mean y_i {_g(cr.y_inner * MM)} mm for |x_i| up to a third of the widest "
-      f"({_g(cr.x_max * MM)} mm), {_g(cr.y_outer * MM)} mm in the outer third; least-squares "
-      f"slope dy_i/d|x_i| = {_p(cr.slope, 2)}.")
+    w(f"SGR = {a.nylon.sgr:.4f} ({a.nylon.counts['enveloping']} enveloping starts); region: "
+      f"{_shape_text(a.nylon_crescent)}. The reference map (above): "
+      f"{_shape_text(crescent(a.ref['impulse']))}.")
     w("")
     w("### Fig. 16: object radius, conventional hand")
     w("")
@@ -2142,6 +2254,16 @@ def render_document(a: Analysis, figures: Mapping[str, str], fig_prefix: str) ->
     rr = a.fig16
     w(f"R_crit = {a.r_crit_over_s:g} S. SGR > 0 from {rr.r_min:.3g} S to {rr.r_max:.3g} S; "
       f"Q_grasp = {rr.q / math.pi:.3f} pi.")
+    rc = a.r_crit_over_s
+    above = [(x, v) for x, v in zip(rr.r_over_s, rr.sgr, strict=True) if x > rc + 1e-12]
+    if above and max(v for _, v in above) > 0:
+        k_best = max(range(len(above)), key=lambda i: (above[i][1], -i))
+        xb, vb = above[k_best]
+        w(f"Above R_crit, SGR is highest at R = {xb:.3g} S = {xb / rc:.3g} R_crit (SGR {vb:.4f}), "
+          + ("the first radius tried above R_crit" if k_best == 0 else
+             f"the radius number {k_best + 1} above R_crit")
+          + "; the paper: 'a maximum for an object radius that is just above a critical "
+          "radius'.")
     w("")
     w("| R / R_crit | R / S | SGR |")
     w("|---|---|---|")
@@ -2178,6 +2300,15 @@ def render_document(a: Analysis, figures: Mapping[str, str], fig_prefix: str) ->
             cells += [f"{run.maps[k].sgr:.4f}", desc]
         w(f"| {rad:g} | " + " | ".join(cells) + " |")
     w("")
+    ratios = []
+    for rad in c.compare_R_over_S:
+        sc, sn = run.maps[f"conventional_R{rad:g}"].sgr, run.maps[f"new_R{rad:g}"].sgr
+        ratios.append(f"R = {rad:g} S: new {sn:.3f} vs conventional {sc:.3f} ("
+                      + (f"{sn / sc:.2f} x" if sc > 0 else "conventional has none") + ")")
+    w("The paper (section 7): the new design's SGR is significantly larger for the larger "
+      "objects, and only the new design grasps R = 0.05 S in an enveloping way. Here: "
+      + "; ".join(ratios) + ".")
+    w("")
     for rad in c.compare_R_over_S:
         w(img(f"fig21_{rad:g}", f"Fig. 21, R = {rad:g} S"))
         w("")
@@ -2207,7 +2338,7 @@ def _observations(a: Analysis) -> list[str]:
     out = []
     if a.fig16_positive_below_crit:
         pinch = _below_crit_text(a)
-        out.append("Enveloping grasps below R_crit (Eq. 24): SGR > 0 at R = "
+        out.append("Enveloping grasps at or below R_crit (Eq. 24): SGR > 0 at R = "
                    + ", ".join(f"{x:g} S" for x in a.fig16_positive_below_crit)
                    + f" for the conventional hand. {pinch}")
     off = [(k, *_off_centre(v)) for k, v in a.run.maps.items()]
@@ -2231,15 +2362,8 @@ def _observations(a: Analysis) -> list[str]:
                    "translational form closure (classified non-enveloping, as MODEL.md 5.4 "
                    "says); the paper's text never mentions four-contact grasps that are not "
                    "enveloping.")
-    if a.slow_points:
-        worst = a.slow_points[0]
-        out.append(
-            f"Run time per trial step varies widely: the reference map runs at "
-            f"{a.reference_rate:.2f} M trial-steps/s, the slowest stored point ({worst[0]}: "
-            f"{worst[1]}) at {worst[3]:.2f} M trial-steps/s ({worst[2]:.1f} s wall). "
-            "The slowest points: " + "; ".join(f"{f} {lab} {rate:.2f} M/s"
-                                               for f, lab, _, rate in a.slow_points[:5]) + ".")
     cell = _cell_sgr(a.run.config.fine_over_S)
+    flat = []
     for cv in a.fig14:
         if cv.crit is None:
             continue
@@ -2247,10 +2371,12 @@ def _observations(a: Analysis) -> list[str]:
                if w <= cv.crit + 1e-12]
         spread = (max(low) - min(low)) / cell
         if spread > 0.5:
-            out.append(f"Below its critical omega ({cv.crit:g} rad/s) SGR at mu_S = {cv.mu_S:g} "
-                       f"still varies by {spread:.0f} grid cells ({min(low):.4f} to "
-                       f"{max(low):.4f}); section 6.2.4 expects it not to depend on omega there "
-                       "(the disk rolls without slip, purely geometrically).")
+            flat.append(f"mu_S = {cv.mu_S:g}: {spread:.0f} grid cells ({min(low):.4f} to "
+                        f"{max(low):.4f}) up to omega_crit = {cv.crit:g} rad/s")
+    if flat:
+        out.append("Below the critical omega SGR still changes a little with omega ("
+                   + "; ".join(flat) + "), within the tolerance; section 6.2.4 expects no "
+                   "dependence there (the disk rolls without slip, purely geometrically).")
     p = a.fig11["impulse"]
     if p.values and p.values[-1] >= 1.0 - 1e-9:
         out.append(f"At L_r = 1 (no upper links) SGR = {p.peak[-1]:.4f}.")

@@ -15,6 +15,7 @@ import json
 import os
 import shlex
 import sys
+import time
 from pathlib import Path
 
 NAME = "reproduce"
@@ -66,9 +67,10 @@ def run(args: argparse.Namespace) -> int:
                        command=_command(args))
     analysis = analyse(result)
     sys.stderr.write("drawing figures ...\n")
+    t0 = time.perf_counter()
     files = _write_figures(analysis, fig_dir)
     prefix = os.path.relpath(fig_dir, doc.parent).replace(os.sep, "/") + "/"
-    text = render_document(analysis, files, prefix)
+    text = render_document(analysis, files, prefix, time.perf_counter() - t0)
     doc.parent.mkdir(parents=True, exist_ok=True)
     tmp = doc.with_name(f".{doc.name}.tmp-{os.getpid()}")
     tmp.write_text(text, encoding="utf-8")
