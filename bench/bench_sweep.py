@@ -57,18 +57,25 @@ def main() -> int:
         t0 = time.perf_counter()
         local = run_sweep(spec, Path(tmp) / "local", progress=False)
         out["local_s"] = time.perf_counter() - t0
-        with LocalCluster(n_workers=a.workers, threads_per_worker=1, processes=True,
-                          dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"}) as cluster:
+        with LocalCluster(
+            n_workers=a.workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            env={"NUMBA_NUM_THREADS": "1"},
+        ) as cluster:
             ev = DaskEvaluator(cluster.scheduler_address)
             try:
-                warm = SweepSpec(GraspInputs(), (parse_axis("mu_L=0.4,0.41,0.42,0.43"),),
-                                 a.grid_step)
+                warm = SweepSpec(
+                    GraspInputs(), (parse_axis("mu_L=0.4,0.41,0.42,0.43"),), a.grid_step
+                )
                 run_sweep(warm, Path(tmp) / "warm", evaluator=ev, progress=False)
                 t0 = time.perf_counter()
                 remote = run_sweep(spec, Path(tmp) / "dask", evaluator=ev, progress=False)
                 out["dask_s"] = time.perf_counter() - t0
                 out["dask_numba_threads"] = sorted(
-                    {int(r.summary["numba_threads"]) for r in remote.results})
+                    {int(r.summary["numba_threads"]) for r in remote.results}
+                )
             finally:
                 ev.close()
         out["identical"] = _rows(local) == _rows(remote)
