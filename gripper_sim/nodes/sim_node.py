@@ -177,6 +177,7 @@ class SimNode(Node):
         self._contact_topics: str = contact_topics
         self._last_mask = 0
         self._engine = Engine(self._inputs)
+        self._warm_up()
         self._trial_inputs = self._inputs
         self._clock_ns = 0
         self._trial_id = 0
@@ -244,6 +245,21 @@ class SimNode(Node):
             f"mode {self._mode}, dt {self._trial_inputs.dt} s, trial {self._trial_id} ready "
             f"at ({self._trial_inputs.x_i}, {self._trial_inputs.y_i})"
         )
+
+    def _warm_up(self) -> None:
+        """Load (or compile) every kernel a tick calls now, before gc.freeze() in
+        run_nodes: numba's loading leaves ~10^5 objects that a garbage collection later
+        would take tens of milliseconds to walk, in the middle of the real-time loop."""
+        engine = Engine(self._inputs)
+        engine.reset()
+        engine.step([1.0, 1.0, 0.0, 0.0])
+        engine.outside_workspace()
+        engine.classify()
+        t = m.split_ns(0)
+        m.joint_state_cdr(engine, t)
+        m.object_cdr(engine, t)
+        m.contact_cdr(engine, t, range(len(BODY_NAMES)))
+        hand_markers_cdr(self._inputs, engine, t)
 
     # ------------------------------------------------------------------ parameters
     def _param(self, name: str) -> Any:
