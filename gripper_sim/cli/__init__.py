@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 from ..errors import GripperSimError, InputError
 
-__all__ = ["main", "SUBCOMMANDS"]
+__all__ = ["main", "emit", "SUBCOMMANDS"]
 
 #: Modules (relative to this package) that provide a subcommand, in help order.
 SUBCOMMANDS: tuple[str, ...] = (
@@ -28,6 +28,20 @@ SUBCOMMANDS: tuple[str, ...] = (
     "ros_sweep",
     "sgr_from_bags",
 )
+
+
+def emit(lines: list[str]) -> None:
+    """Write `lines` to stdout; a closed pipe (e.g. `| head -1`) ends the output quietly,
+    so the caller still returns its own exit status."""
+    import os
+
+    try:
+        sys.stdout.write("".join(line + "\n" for line in lines))
+        sys.stdout.flush()
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -50,23 +50,44 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(out="results/optimize")
     g = parser.add_argument_group("optimisation")
     g.add_argument(
-        "--vary", action="append", default=[], metavar="NAME=LO:HI",
+        "--vary",
+        action="append",
+        default=[],
+        metavar="NAME=LO:HI",
         help="an input to optimise over and its range (repeatable), e.g. --vary L_r=0.5:1.0",
     )
     g.add_argument(
-        "--coarse-step", type=float, default=None, metavar="DELTA",
+        "--coarse-step",
+        type=float,
+        default=None,
+        metavar="DELTA",
         help="grid step of the exploration lattice (default 2 x --grid-step, at most 0.05 S)",
     )
     g.add_argument(
-        "--explore", type=int, default=None, metavar="N",
+        "--explore",
+        type=int,
+        default=None,
+        metavar="N",
         help="exploration points per input (default 21 for one input, 9 for two, 5, 4)",
     )
-    g.add_argument("--seeds", type=int, default=2, metavar="K",
-                   help="best exploration points refined (default 2)")
-    g.add_argument("--xtol", type=float, default=0.01, metavar="FRACTION",
-                   help="final spacing as a fraction of each range (default 0.01)")
     g.add_argument(
-        "--resume", action=argparse.BooleanOptionalAction, default=True,
+        "--seeds",
+        type=int,
+        default=2,
+        metavar="K",
+        help="best exploration points refined (default 2)",
+    )
+    g.add_argument(
+        "--xtol",
+        type=float,
+        default=0.01,
+        metavar="FRACTION",
+        help="final spacing as a fraction of each range (default 0.01)",
+    )
+    g.add_argument(
+        "--resume",
+        action=argparse.BooleanOptionalAction,
+        default=True,
         help="reuse the evaluations stored in DIR/points.jsonl (default on)",
     )
     add_scale_out_arguments(parser)
@@ -89,19 +110,34 @@ def run(args: argparse.Namespace) -> int:
     evaluator = evaluator_for(args.scheduler, args.task_threads)
 
     def started(n_explore: int, n_stored: int, n_stale: int) -> None:
-        stored = (f"; {n_stored} stored evaluations in {out} (those that match are reused)"
-                  if n_stored else "")
+        stored = (
+            f"; {n_stored} stored evaluations in {out} (those that match are reused)"
+            if n_stored
+            else ""
+        )
         if n_stale:
-            stored += (f"; {n_stale} stored evaluations were computed by another version of "
-                       "the model and are not reused")
+            stored += (
+                f"; {n_stale} stored evaluations were computed by another version of "
+                "the model and are not reused"
+            )
         print(
             f"optimize: exploring {n_explore} points, then refining ({evaluator.description})"
-            + stored, file=sys.stderr, flush=True,
+            + stored,
+            file=sys.stderr,
+            flush=True,
         )
 
     try:
-        result = optimize(base, bounds, settings, evaluator=evaluator, store_dir=out,
-                          resume=args.resume, progress=args.progress, on_start=started)
+        result = optimize(
+            base,
+            bounds,
+            settings,
+            evaluator=evaluator,
+            store_dir=out,
+            resume=args.resume,
+            progress=args.progress,
+            on_start=started,
+        )
     finally:
         evaluator.close()
     if args.units != "si":
@@ -115,8 +151,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     best = result.best
     where = ", ".join(f"{n} = {v:.6g}" for n, v in best.values)
-    print(f"optimum: {where}: SGR = {best.sgr:.4f} at grid step {best.grid_step * 1e3:.2f} mm "
-          f"({best.counts.get('enveloping', 0)} enveloping of {best.n_starts} starts)")
+    print(
+        f"optimum: {where}: SGR = {best.sgr:.4f} at grid step {best.grid_step * 1e3:.2f} mm "
+        f"({best.counts.get('enveloping', 0)} enveloping of {best.n_starts} starts)"
+    )
     n_fine = sum(1 for e in result.evaluations if e.fine)
     print(
         f"grid evaluations: {len(result.evaluations)} ({len(result.evaluations) - n_fine} at "

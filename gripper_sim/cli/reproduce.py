@@ -25,28 +25,50 @@ __all__ = ["NAME", "HELP", "add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--quick", action="store_true",
-                        help="coarser grids and shorter value lists (about 3 min on 2 cores)")
-    parser.add_argument("--out", default="results/reproduce", metavar="DIR",
-                        help="sweep stores, maps and run log (default results/reproduce)")
-    parser.add_argument("--doc", default="docs/REPRODUCTION.md", metavar="PATH",
-                        help="the document to write (default docs/REPRODUCTION.md)")
-    parser.add_argument("--fig-dir", default=None, metavar="DIR",
-                        help="figures (PNG); default: reproduction/ next to --doc")
-    parser.add_argument("--scheduler", default=None, metavar="ADDR",
-                        help="Dask scheduler (tcp://host:port) for the sweep points; default "
-                        "$GRIPPER_SIM_SCHEDULER, else local; maps are computed locally")
-    parser.add_argument("--fresh", action="store_true",
-                        help="discard the stored points and maps of --out first")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="coarser grids and shorter value lists (about 3 min on 2 cores)",
+    )
+    parser.add_argument(
+        "--out",
+        default="results/reproduce",
+        metavar="DIR",
+        help="sweep stores, maps and run log (default results/reproduce)",
+    )
+    parser.add_argument(
+        "--doc",
+        default="docs/REPRODUCTION.md",
+        metavar="PATH",
+        help="the document to write (default docs/REPRODUCTION.md)",
+    )
+    parser.add_argument(
+        "--fig-dir",
+        default=None,
+        metavar="DIR",
+        help="figures (PNG); default: reproduction/ next to --doc",
+    )
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="Dask scheduler (tcp://host:port) for the sweep points; default "
+        "$GRIPPER_SIM_SCHEDULER, else local; maps are computed locally",
+    )
+    parser.add_argument(
+        "--fresh", action="store_true", help="discard the stored points and maps of --out first"
+    )
 
 
 def _command(args: argparse.Namespace) -> str:
     words = ["gripper-sim", "reproduce"]
     if args.quick:
         words.append("--quick")
-    for flag, value, default in (("--out", args.out, "results/reproduce"),
-                                 ("--doc", args.doc, "docs/REPRODUCTION.md"),
-                                 ("--fig-dir", args.fig_dir, None)):
+    for flag, value, default in (
+        ("--out", args.out, "results/reproduce"),
+        ("--doc", args.doc, "docs/REPRODUCTION.md"),
+        ("--fig-dir", args.fig_dir, None),
+    ):
         if value != default:
             words += [flag, str(value)]
     if args.scheduler:
@@ -63,8 +85,9 @@ def run(args: argparse.Namespace) -> int:
     config = QUICK if args.quick else FULL
     doc = Path(args.doc)
     fig_dir = Path(args.fig_dir) if args.fig_dir else doc.parent / "reproduction"
-    result = run_study(config, args.out, scheduler=args.scheduler, resume=not args.fresh,
-                       command=_command(args))
+    result = run_study(
+        config, args.out, scheduler=args.scheduler, resume=not args.fresh, command=_command(args)
+    )
     analysis = analyse(result)
     sys.stderr.write("drawing figures ...\n")
     t0 = time.perf_counter()
@@ -76,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, doc)
     out = Path(args.out)
-    (out / "reproduce.json").write_text(json.dumps(summary_json(analysis), indent=2) + "\n",
-                                        encoding="utf-8")
+    (out / "reproduce.json").write_text(
+        json.dumps(summary_json(analysis), indent=2) + "\n", encoding="utf-8"
+    )
     print(f"wrote {doc} and {len(files)} figures in {fig_dir} ({result.wall_time:.0f} s)")
     return 0

@@ -18,12 +18,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from datetime import datetime
 from pathlib import Path
 
 from ..errors import InputError
+from . import emit
 from . import simulate as _simulate
 
 NAME = "ros-sweep"
@@ -89,13 +89,13 @@ def run(args: argparse.Namespace) -> int:
     result = run_ros_sweep(inputs, bags, step, timeout=args.timeout, progress=not args.no_progress)
     summary = result.summary()
     if args.json:
-        _emit([json.dumps(summary)])
+        emit([json.dumps(summary)])
     else:
         c = result.counts
         per = result.time_per_trial
         each = f", {per:.2f} s per trial" if per is not None else ""
         delta = result.starts.grid.step * 1e3
-        _emit(
+        emit(
             [
                 f"ran {len(result.trials)} of {result.starts.n} starts through ROS "
                 f"({c['interfering']} interfering skipped, Delta = {delta:.2f} mm) in "
@@ -120,14 +120,3 @@ def run(args: argparse.Namespace) -> int:
         sys.stderr.write(f"gripper-sim ros-sweep: error: {result.error}\n")
         return 1
     return 0
-
-
-def _emit(lines: list[str]) -> None:
-    """Write `lines` to stdout; a closed pipe (e.g. `| head -1`) ends the output quietly."""
-    try:
-        sys.stdout.write("".join(line + "\n" for line in lines))
-        sys.stdout.flush()
-    except BrokenPipeError:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)

@@ -19,13 +19,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import sys
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
 from ..params import GraspInputs
+from . import emit
 from . import sgr as _sgr
 from . import simulate as _simulate
 
@@ -91,10 +90,10 @@ def run(args: argparse.Namespace) -> int:
             "n_bags": len(selection.bags),
             "files": files,
         }
-        _emit([json.dumps(summary)])
+        emit([json.dumps(summary)])
         return 0
     c = result.counts
-    _emit(
+    emit(
         [
             f"SGR = {result.sgr:.4f}  ({c['enveloping']} enveloping, {c['non_enveloping']} "
             f"non-enveloping, {c['failed']} failed, {c['interfering']} interfering of "
@@ -104,14 +103,3 @@ def run(args: argparse.Namespace) -> int:
         ]
     )
     return 0
-
-
-def _emit(lines: list[str]) -> None:
-    """Write `lines` to stdout; a closed pipe (e.g. `| head -1`) ends the output quietly."""
-    try:
-        sys.stdout.write("".join(line + "\n" for line in lines))
-        sys.stdout.flush()
-    except BrokenPipeError:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)

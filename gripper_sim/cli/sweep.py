@@ -66,20 +66,30 @@ def add_scale_out_arguments(parser: argparse.ArgumentParser) -> None:
     """--grid-step, --scheduler, --task-threads, --progress (shared with `optimize`)."""
     g = parser.add_argument_group("grid and scale-out")
     g.add_argument(
-        "--grid-step", type=float, default=None, metavar="DELTA",
+        "--grid-step",
+        type=float,
+        default=None,
+        metavar="DELTA",
         help="grid step Delta (m, or mm with --units paper); default 0.0125 S of each point",
     )
     g.add_argument(
-        "--scheduler", default=None, metavar="ADDRESS",
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
         help=f"Dask scheduler, e.g. tcp://host:8786 (default ${SCHEDULER_ENV}, else local; "
         "'local' forces the local run)",
     )
     g.add_argument(
-        "--task-threads", type=int, default=None, metavar="N",
+        "--task-threads",
+        type=int,
+        default=None,
+        metavar="N",
         help="numba threads per Dask task (default: a worker host's cores / its worker threads)",
     )
     g.add_argument(
-        "--progress", action=argparse.BooleanOptionalAction, default=None,
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="tqdm progress bar on stderr (default: when stderr is a terminal)",
     )
 
@@ -94,12 +104,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(out="results/sweep")
     g = parser.add_argument_group("sweep")
     g.add_argument(
-        "--param", action="append", default=[], metavar="NAME=VALUES",
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUES",
         help="a swept input (repeatable; several give their cross product), "
         "e.g. --param L_r=0.5:1.0:0.05 --param mu_S=0.31,0.56",
     )
     g.add_argument(
-        "--resume", action=argparse.BooleanOptionalAction, default=True,
+        "--resume",
+        action=argparse.BooleanOptionalAction,
+        default=True,
         help="reuse the points already stored in DIR (default on)",
     )
     g.add_argument("--list-params", action="store_true", help="list the sweepable names")
@@ -149,8 +164,10 @@ def start_message(start: SweepStart, what: str = "sweep") -> str:
     todo = start.total - start.reused
     msg = f"{head}{todo} of {start.total} points to compute ({start.executor})"
     if start.stale:
-        msg += (f"; {start.stale} stored points were computed by another version of the "
-                "model and are not reused")
+        msg += (
+            f"; {start.stale} stored points were computed by another version of the "
+            "model and are not reused"
+        )
     if start.damaged_lines:
         msg += f"; skipped {start.damaged_lines} damaged line(s) of {start.points_file}"
     return msg
@@ -175,14 +192,16 @@ def _table(result: SweepResult, units: str) -> str:
     best = result.best.point.index
     for r in result.results:
         mgt = r.mean_grasp_time
-        rows.append([
-            str(r.point.index),
-            *[_fmt(q, r.point.value(n), units) for n, q in zip(names, qs, strict=True)],
-            f"{r.sgr:.4f}",
-            "-" if math.isnan(mgt) else f"{mgt:.3f}",
-            f"{r.counts.get('enveloping', 0)}/{r.summary.get('n_starts')}",
-            ("best" if r.point.index == best else "") + (" (reused)" if r.reused else ""),
-        ])
+        rows.append(
+            [
+                str(r.point.index),
+                *[_fmt(q, r.point.value(n), units) for n, q in zip(names, qs, strict=True)],
+                f"{r.sgr:.4f}",
+                "-" if math.isnan(mgt) else f"{mgt:.3f}",
+                f"{r.counts.get('enveloping', 0)}/{r.summary.get('n_starts')}",
+                ("best" if r.point.index == best else "") + (" (reused)" if r.reused else ""),
+            ]
+        )
     widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(heads)]
     out = ["  ".join(h.rjust(w) for h, w in zip(heads, widths, strict=True)).rstrip()]
     for row in rows:
@@ -204,13 +223,18 @@ def run(args: argparse.Namespace) -> int:
     evaluator = evaluator_for(args.scheduler, args.task_threads)
     try:
         result = run_sweep(
-            spec, out, resume=args.resume, evaluator=evaluator, progress=args.progress,
+            spec,
+            out,
+            resume=args.resume,
+            evaluator=evaluator,
+            progress=args.progress,
             on_start=lambda s: print(start_message(s), file=sys.stderr, flush=True),
         )
     except KeyboardInterrupt:
         print(
             f"gripper-sim sweep: finished points are stored in {out}; rerun the same command "
-            "to resume", file=sys.stderr,
+            "to resume",
+            file=sys.stderr,
         )
         raise
     finally:
@@ -234,7 +258,8 @@ def run(args: argparse.Namespace) -> int:
     )
     print(
         f"{result.computed} computed, {result.reused} reused, {result.wall_time:.1f} s "
-        f"({result.executor}); wrote " + ", ".join(Path(p).name for p in files.values())
+        f"({result.executor}); wrote "
+        + ", ".join(Path(p).name for p in files.values())
         + f" to {out}"
     )
     return 0
