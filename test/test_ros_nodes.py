@@ -348,8 +348,19 @@ def test_trial_id_clock_and_markers(graph: Graph) -> None:
     markers = probe.messages["/hand/markers"][-1].markers
     by_ns = {(m.ns, m.id): m for m in markers}
     inputs = GraspInputs()
-    assert all(m.header.frame_id == "palm" for m in markers)
+    frames = {ns: m.header.frame_id for (ns, _), m in by_ns.items()}
+    assert frames == {
+        "palm": "palm",
+        "workspace": "palm",
+        "link_A": "link_A",
+        "link_B": "link_B",
+        "link_C": "link_C",
+        "link_D": "link_D",
+        "object": "object",
+    }
+    assert all(m.frame_locked for m in markers if m.header.frame_id != "palm")
     assert by_ns[("link_A", 0)].scale.x == pytest.approx(inputs.L_L)  # the link's real length
+    assert by_ns[("link_A", 0)].pose.position.x == pytest.approx(0.5 * inputs.L_L)
     assert by_ns[("link_A", 0)].scale.y == pytest.approx(2 * inputs.E_1)
     assert by_ns[("object", 0)].scale.x == pytest.approx(2 * inputs.R)
     assert {m.ns for m in markers} >= {"palm", "link_A", "link_B", "link_C", "link_D", "object"}
@@ -394,7 +405,7 @@ def test_packed_messages_decode_with_rclpy_and_rosbags() -> None:
 
     from gripper_sim.engine import Engine
     from gripper_sim.nodes import messages as m
-    from gripper_sim.nodes.markers import hand_markers_cdr
+    from gripper_sim.nodes import scene
 
     store = get_typestore(Stores.ROS2_JAZZY)
     engine = Engine(GraspInputs(x_i=0.0, y_i=0.09))
@@ -413,13 +424,17 @@ def test_packed_messages_decode_with_rclpy_and_rosbags() -> None:
         (twist, TwistStamped, "geometry_msgs/msg/TwistStamped"),
         (m.contact_state_cdr(engine.contact), UInt8, "std_msgs/msg/UInt8"),
     ]
-    packed.append(
-        (
-            hand_markers_cdr(GraspInputs(), engine, t),
-            MarkerArray,
-            "visualization_msgs/msg/MarkerArray",
-        )
+    contact = scene.contact_markers_cdr(
+        GraspInputs(),
+        t,
+        engine.contact,
+        engine.contact_forces.tolist(),
+        engine.contact_points.tolist(),
+        engine.contact_normals.tolist(),
+        "finger 1: lower, finger 2: lower",
     )
+    for markers in (scene.hand_markers_cdr(GraspInputs(), t), contact):
+        packed.append((markers, MarkerArray, "visualization_msgs/msg/MarkerArray"))
     for _, wrench, point in m.contact_cdr(engine, t, range(5)):
         packed += [(wrench, WrenchStamped, "geometry_msgs/msg/WrenchStamped")]
         packed += [(point, PointStamped, "geometry_msgs/msg/PointStamped")]

@@ -39,7 +39,7 @@ from ..engine import Engine, pack_params
 from ..errors import InputError
 from ..params import BODY_NAMES, JOINT_NAMES, GraspInputs
 from . import messages as m
-from .markers import hand_markers_cdr
+from . import scene
 from .pacing import TickLog, middleware_threads, period_stats, set_priority, sleep_until
 from .ros_params import (
     FIELDS,
@@ -100,7 +100,7 @@ NODE_PARAMETERS: tuple[tuple[str, Any, ParameterDescriptor], ...] = (
         "marker_rate",
         30.0,
         ParameterDescriptor(
-            description="MarkerArray rate on /hand/markers, Hz of sim time and at most that "
+            description="MarkerArray rate on /contact/markers, Hz of sim time and at most that "
             "in wall time (0: off)",
             floating_point_range=_float_range(0.0, 1000.0),
         ),
@@ -218,12 +218,15 @@ class SimNode(Node):
             self.create_publisher(PointStamped, m.contact_point_topic(b), qos) for b in BODY_NAMES
         ]
         self._marker_pub = self.create_publisher(MarkerArray, m.MARKERS, m.latched_qos(1))
+        self._contact_markers_pub = self.create_publisher(MarkerArray, scene.CONTACT_MARKERS, qos)
         self._trial_pub = self.create_publisher(UInt32, m.TRIAL_ID, m.latched_qos(1))
         self._status_pub = self.create_publisher(
             DiagnosticStatus, m.TRIAL_STATUS, m.latched_qos(10)
         )
         self._diag_pub = self.create_publisher(DiagnosticArray, m.DIAGNOSTICS, 10)
         self.create_subscription(JointState, m.JOINT_COMMANDS, self._on_command, qos, raw=True)
+        self._phase_text = "no grasp_controller"
+        self.create_subscription(DiagnosticStatus, m.GRASP_PHASE, self._on_phase, m.latched_qos(10))
 
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(Trigger, "~/pause", self._on_pause)
@@ -259,7 +262,10 @@ class SimNode(Node):
         m.joint_state_cdr(engine, t)
         m.object_cdr(engine, t)
         m.contact_cdr(engine, t, range(len(BODY_NAMES)))
-        hand_markers_cdr(self._inputs, engine, t)
+        scene.hand_markers_cdr(self._inputs, t)
+        forces, points = engine.contact_forces.tolist(), engine.contact_points.tolist()
+        normals = engine.contact_normals.tolist()
+        scene.contact_markers_cdr(self._inputs, t, 0b11111, forces, points, normals, "")
 
     # ------------------------------------------------------------------ parameters
     def _param(self, name: str) -> Any:
@@ -347,6 +353,8 @@ class SimNode(Node):
         self._ticks_since_full = self._publish_every  # the first state in full
         self._trial_pub.publish(UInt32(data=self._trial_id))
         self._publish_status()
+        t0 = m.split_ns(self._trial_start_ns)
+        self._marker_pub.publish(scene.hand_markers_cdr(inputs, t0))  # latched: the scene
         if self._mode == "lockstep":
             self._clock_ns = self._trial_start_ns
             self._publish_state()
@@ -414,9 +422,31 @@ class SimNode(Node):
         period = self._marker_period_ns
         wall = time.monotonic_ns()
         if period and self._clock_ns >= self._next_marker_ns and wall >= self._next_marker_wall:
-            self._marker_pub.publish(hand_markers_cdr(self._trial_inputs, engine, t))
+            self._contact_markers_pub.publish(self._contact_markers(engine, t))
             self._next_marker_ns = self._clock_ns + period  # sim time, and at most as
             self._next_marker_wall = wall + period  # often in wall time (lockstep)
+
+    def _contact_markers(self, engine: Engine, t: m.Stamp) -> bytes:
+        """/contact/markers: force arrows and the drive phase + CONTACT as text."""
+        mask = engine.contact
+        touching = "+".join(b for k, b in enumerate(BODY_NAMES) if mask >> k & 1) or "none"
+        text = f"{self._phase_text}  |  CONTACT {touching}"
+        return scene.contact_markers_cdr(
+            self._trial_inputs,
+            t,
+            mask,
+            engine.contact_forces.tolist(),
+            engine.contact_points.tolist(),
+            engine.contact_normals.tolist(),
+            text,
+        )
+
+    def _on_phase(self, msg: DiagnosticStatus) -> None:
+        """The controller's drive phases, shown in /contact/markers."""
+        values = m.values_of(msg)
+        f1, f2 = values.get("finger_1", "?"), values.get("finger_2", "?")
+        with self._lock:
+            self._phase_text = f"finger 1: {f1}, finger 2: {f2}"
 
     def _publish_status(self) -> None:
         self._status_due = False
