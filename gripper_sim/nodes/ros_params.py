@@ -6,13 +6,13 @@ refusal names the field, the value and what is allowed.
 
 ROS parameters cannot be null: for the two optional fields, 0.0 means unset
 (`F_r = 0`: use T_A..T_D; `mass = 0`: rho pi R^2 H). Numeric fields accept integers
-(`L_L:=1`) and store them as doubles.
+(`L_L:=1`) and store them as doubles (an integer no double equals exactly is refused). A
+`-p` override that rcl dropped for its type (spin.check_override) is an InputError too.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -23,6 +23,7 @@ from rclpy.parameter import Parameter
 from ..engine import check_start
 from ..errors import InputError
 from ..params import FIELD_UNITS, GraspInputs
+from .spin import check_override, check_overrides, exact_float
 
 __all__ = [
     "FIELDS",
@@ -124,6 +125,10 @@ def from_ros(name: str, value: Any) -> Any:
         return value
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(name, value, f"must be a number in {_unit(name)}")
+    if isinstance(value, int) and exact_float(value) is None:
+        raise InputError(
+            name, value, f"must be a number in {_unit(name)} (this integer is no double)"
+        )
     v = float(value)
     if name in OPTIONAL_FIELDS and v == 0.0:
         return None
@@ -131,24 +136,33 @@ def from_ros(name: str, value: Any) -> Any:
 
 
 def declare_grasp_parameters(node: Node, defaults: GraspInputs | None = None) -> None:
-    """Declare every GraspInputs field on `node` (overrides from --params-file / -p win)."""
+    """Declare every GraspInputs field on `node` (overrides from --params-file / -p win).
+
+    InputError if rcl dropped a `-p` override for its type (e.g. `-p R:=abc` over the
+    params file's double)."""
     base = defaults if defaults is not None else GraspInputs()
+    ints = []
     for name in FIELDS:
-        node.declare_parameter(name, to_ros(name, getattr(base, name)), descriptor(name))
-    # integer overrides (-p L_L:=1) are stored as doubles from the start
-    ints = [
-        Parameter(name, Parameter.Type.DOUBLE, float(value))
-        for name in FIELDS
-        if name not in STRING_FIELDS
-        and isinstance(value := node.get_parameter(name).value, int)
-        and not isinstance(value, bool)
-    ]
+        value = node.declare_parameter(
+            name, to_ros(name, getattr(base, name)), descriptor(name)
+        ).value
+        kind = Parameter.Type.STRING if name in STRING_FIELDS else Parameter.Type.DOUBLE
+        check_override(node, name, value, kind)
+        # integer overrides (-p L_L:=1) are stored as doubles from the start
+        if kind == Parameter.Type.DOUBLE and isinstance(value, int) and not isinstance(value, bool):
+            exact = exact_float(value)
+            if exact is not None:
+                ints.append(Parameter(name, Parameter.Type.DOUBLE, exact))
     if ints:
         node.set_parameters(ints)
 
 
 def grasp_inputs(node: Node) -> GraspInputs:
-    """The node's parameters as GraspInputs, start checked (InputError names the field)."""
+    """The node's parameters as GraspInputs, start checked (InputError names the field).
+
+    Called once the node has declared all its parameters, it first checks that no `-p`
+    override of any of them was dropped by rcl for its type (spin.check_overrides)."""
+    check_overrides(node)
     values = {name: node.get_parameter(name).value for name in FIELDS}
     inputs = _build(values)
     check_start(inputs)
@@ -187,16 +201,13 @@ def apply_changes(current: GraspInputs, params: Iterable[Parameter]) -> GraspInp
 
 
 def coerce_numbers(params: list[Parameter]) -> list[Parameter]:
-    """Pre-set callback: integer values of numeric fields become doubles."""
+    """Pre-set callback: integer values of numeric fields become doubles (when exact; an
+    inexact one stays an integer and is refused by `from_ros`)."""
     out = []
     for p in params:
-        if (
-            p.name in FIELDS
-            and p.name not in STRING_FIELDS
-            and p.type_ == Parameter.Type.INTEGER
-            and math.isfinite(float(p.value))
-        ):
-            out.append(Parameter(p.name, Parameter.Type.DOUBLE, float(p.value)))
+        exact = exact_float(p.value) if p.type_ == Parameter.Type.INTEGER else None
+        if p.name in FIELDS and p.name not in STRING_FIELDS and exact is not None:
+            out.append(Parameter(p.name, Parameter.Type.DOUBLE, exact))
         else:
             out.append(p)
     return out
