@@ -21,6 +21,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "simulate",
     "sgr",
     "animate",
+    "live",
     "sweep",
     "optimize",
     "reproduce",

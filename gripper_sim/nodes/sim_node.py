@@ -4,7 +4,8 @@ Modes (parameter `mode`): `realtime` steps every dt of wall time (divided by
 `real_time_factor`) in a deadline-paced thread, applying the latest joint command;
 `lockstep` steps a tick only when the command answering that tick's /joint_states has
 arrived, so a trial equals `simulate()` bit for bit. Topics, services and parameters are
-in docs/ROS.md ("sim_node", "Topics and services").
+in docs/ROS.md ("sim_node", "Topics and services"). With `foxglove_port` set, the same
+messages (and /tf) also go to a Foxglove WebSocket server (docs/FOXGLOVE.md, "Live view").
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from rcl_interfaces.msg import (
 )
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt8, UInt32
@@ -38,8 +39,10 @@ from ..core.trial import max_steps
 from ..engine import Engine, pack_params
 from ..errors import InputError
 from ..params import BODY_NAMES, JOINT_NAMES, GraspInputs
+from . import live_messages as live
 from . import messages as m
 from . import scene
+from .live_view import LiveView
 from .pacing import TickLog, middleware_threads, period_stats, set_priority, sleep_until
 from .ros_params import (
     FIELDS,
@@ -65,6 +68,8 @@ RESYNC_PERIODS = 5
 #: lockstep: a state not answered within this time (wall) is published again, same stamp.
 REPUBLISH_S = 0.5
 STATUS_NAME = "gripper_sim: trial"
+#: _publish_others' answer on a tick that publishes only /joint_states.
+_NOTHING_SHOWN: tuple[Sequence[int], str | None] = ((), None)
 LOOP_NAME = "gripper_sim: real-time loop"
 
 
@@ -148,6 +153,25 @@ NODE_PARAMETERS: tuple[tuple[str, Any, ParameterDescriptor], ...] = (
             description="file (.npz) that receives the real-time tick start times at exit"
         ),
     ),
+    (
+        "foxglove_port",
+        0,
+        ParameterDescriptor(
+            description="serve the topics and /tf live to Foxglove on this WebSocket port "
+            "(1-65535; 0: off); read at start-up",
+            integer_range=_int_range(0, 65535),
+            read_only=True,
+        ),
+    ),
+    (
+        "foxglove_host",
+        "127.0.0.1",
+        ParameterDescriptor(
+            description="loopback address of the Foxglove WebSocket server (127.0.0.1, ::1 "
+            "or localhost); read at start-up",
+            read_only=True,
+        ),
+    ),
 )
 
 
@@ -227,6 +251,11 @@ class SimNode(Node):
         self.create_subscription(JointState, m.JOINT_COMMANDS, self._on_command, qos, raw=True)
         self._phase_text = "no grasp_controller"
         self.create_subscription(DiagnosticStatus, m.GRASP_PHASE, self._on_phase, m.latched_qos(10))
+        self._live: LiveView | None = self._open_live_view()
+        if self._live is not None:
+            self.create_subscription(
+                DiagnosticStatus, m.GRASP_OUTCOME, self._on_outcome, m.latched_qos(10), raw=True
+            )
 
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(Trigger, "~/pause", self._on_pause)
@@ -239,7 +268,11 @@ class SimNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         with self._lock:
-            self._new_trial(self._inputs)
+            try:
+                self._new_trial(self._inputs)
+            except BaseException:
+                self._close_live_view()
+                raise
         self._stopping = threading.Event()
         self._wake = threading.Event()
         self._loop = threading.Thread(target=self._realtime_loop, name="realtime", daemon=True)
@@ -266,6 +299,7 @@ class SimNode(Node):
         forces, points = engine.contact_forces.tolist(), engine.contact_points.tolist()
         normals = engine.contact_normals.tolist()
         scene.contact_markers_cdr(self._inputs, t, 0b11111, forces, points, normals, "")
+        live.tick_messages(engine, self._inputs, t, bodies=range(len(BODY_NAMES)), markers_text="")
 
     # ------------------------------------------------------------------ parameters
     def _param(self, name: str) -> Any:
@@ -351,10 +385,16 @@ class SimNode(Node):
         self._next_marker_ns = self._trial_start_ns
         self._next_marker_wall = 0
         self._ticks_since_full = self._publish_every  # the first state in full
-        self._trial_pub.publish(UInt32(data=self._trial_id))
+        trial_id = UInt32(data=self._trial_id)
+        self._trial_pub.publish(trial_id)
+        if self._live is not None:
+            self._live_log(m.TRIAL_ID, serialize_message(trial_id))
         self._publish_status()
         t0 = m.split_ns(self._trial_start_ns)
         self._marker_pub.publish(scene.hand_markers_cdr(inputs, t0))  # latched: the scene
+        if self._live is not None:
+            for topic, _, data in live.trial_messages(inputs, t0):
+                self._live_log(topic, data, self._trial_start_ns)
         if self._mode == "lockstep":
             self._clock_ns = self._trial_start_ns
             self._publish_state()
@@ -397,14 +437,19 @@ class SimNode(Node):
         self._published_ns = self._clock_ns
         self._published_wall = time.monotonic()
         self._ticks_since_full += 1
-        if self._ticks_since_full >= self._publish_every or self._status_due:
-            self._publish_others(t)
+        full = self._ticks_since_full >= self._publish_every or self._status_due
+        shown = _NOTHING_SHOWN
+        if full:
+            shown = self._publish_others(t)
             self._ticks_since_full = 0
+        if self._live is not None:
+            self._live_tick(t, full, *shown)
         if self._status_due:
             self._publish_status()
 
-    def _publish_others(self, t: m.Stamp) -> None:
-        """Everything but /joint_states: clock, object, contacts, markers (lock held)."""
+    def _publish_others(self, t: m.Stamp) -> tuple[Sequence[int], str | None]:
+        """Everything but /joint_states: clock, object, contacts, markers (lock held).
+        Returns the contact bodies published and the marker text if markers went out."""
         engine = self._engine
         self._clock_pub.publish(m.clock_cdr(t))
         pose, twist = m.object_cdr(engine, t)
@@ -412,6 +457,7 @@ class SimNode(Node):
         self._twist_pub.publish(twist)
         mask = engine.contact
         self._contact_pub.publish(m.contact_state_cdr(mask))
+        bodies: list[int] = []
         if self._contact_topics != "none":
             shown = mask | self._last_mask if self._contact_topics == "touching" else 0b11111
             bodies = [b for b in range(len(BODY_NAMES)) if shown >> b & 1]
@@ -421,16 +467,17 @@ class SimNode(Node):
         self._last_mask = mask
         period = self._marker_period_ns
         wall = time.monotonic_ns()
+        text = None
         if period and self._clock_ns >= self._next_marker_ns and wall >= self._next_marker_wall:
-            self._contact_markers_pub.publish(self._contact_markers(engine, t))
+            text = live.contact_text(self._phase_text, mask)
+            self._contact_markers_pub.publish(self._contact_markers(engine, t, text))
             self._next_marker_ns = self._clock_ns + period  # sim time, and at most as
             self._next_marker_wall = wall + period  # often in wall time (lockstep)
+        return bodies, text
 
-    def _contact_markers(self, engine: Engine, t: m.Stamp) -> bytes:
-        """/contact/markers: force arrows and the drive phase + CONTACT as text."""
+    def _contact_markers(self, engine: Engine, t: m.Stamp, text: str) -> bytes:
+        """/contact/markers: force arrows and `text` (the drive phase + CONTACT)."""
         mask = engine.contact
-        touching = "+".join(b for k, b in enumerate(BODY_NAMES) if mask >> k & 1) or "none"
-        text = f"{self._phase_text}  |  CONTACT {touching}"
         return scene.contact_markers_cdr(
             self._trial_inputs,
             t,
@@ -442,11 +489,62 @@ class SimNode(Node):
         )
 
     def _on_phase(self, msg: DiagnosticStatus) -> None:
-        """The controller's drive phases, shown in /contact/markers."""
+        """The controller's drive phases, shown in /contact/markers (and the live view)."""
         values = m.values_of(msg)
         f1, f2 = values.get("finger_1", "?"), values.get("finger_2", "?")
         with self._lock:
-            self._phase_text = f"finger 1: {f1}, finger 2: {f2}"
+            self._phase_text = live.phase_text(f1, f2)
+            if self._live is not None:
+                self._live_log(m.GRASP_PHASE, serialize_message(msg))
+
+    # ------------------------------------------------------------------ live view
+    def _open_live_view(self) -> LiveView | None:
+        """The Foxglove server of `foxglove_port` (None when 0); InputError (exit 2) when
+        the port is taken or the host is not a loopback address."""
+        port = int(self._param("foxglove_port"))
+        if port == 0:
+            return None
+        host = str(self._param("foxglove_host"))
+        try:
+            view = live.open_live_view(host, port)
+        except InputError as exc:
+            raise InputError(f"foxglove_{exc.field}", exc.value, exc.allowed) from None
+        self.get_logger().info(
+            f"live view: {view.url} (Foxglove: Open connection -> Foxglove WebSocket)"
+        )
+        return view
+
+    def _close_live_view(self) -> None:
+        if self._live is not None:
+            self._live.close()
+            self._live = None
+
+    def _live_log(self, topic: str, data: bytes, log_ns: int | None = None) -> None:
+        """One message to the live view, logged at sim time `log_ns` (default: the last
+        published stamp)."""
+        assert self._live is not None
+        ns = max(self._published_ns, self._clock_ns) if log_ns is None else log_ns
+        self._live.log(topic, live.TYPES[topic], data, max(ns, 0))
+
+    def _live_tick(self, t: m.Stamp, full: bool, bodies: Sequence[int], text: str | None) -> None:
+        """The tick's messages and /tf to the live view (lock held); nothing while no
+        client subscribes (the channels are advertised from the start)."""
+        view = self._live
+        assert view is not None
+        if not view.watched:
+            return
+        ns = self._clock_ns
+        engine = self._engine
+        for topic, typename, data in live.tick_messages(
+            engine, self._trial_inputs, t, full=full, bodies=bodies, markers_text=text
+        ):
+            view.log(topic, typename, data, ns)
+
+    def _on_outcome(self, data: bytes) -> None:
+        """The controller's /grasp/outcome, to the live view."""
+        with self._lock:
+            if self._live is not None:  # None once closed
+                self._live_log(m.GRASP_OUTCOME, data)
 
     def _publish_status(self) -> None:
         self._status_due = False
@@ -472,7 +570,10 @@ class SimNode(Node):
             "pending": ",".join(pending),
         }
         values.update(inputs_to_values(self._trial_inputs))
-        self._status_pub.publish(m.status(STATUS_NAME, self._state, values))
+        status = m.status(STATUS_NAME, self._state, values)
+        self._status_pub.publish(status)
+        if self._live is not None:
+            self._live_log(m.TRIAL_STATUS, serialize_message(status))
 
     def _diagnostics_timer(self) -> None:
         """/diagnostics at 1 Hz; while the real-time loop ticks, it publishes them itself
@@ -719,6 +820,8 @@ class SimNode(Node):
         self._stopping.set()
         self._wake.set()
         self._loop.join(timeout=2.0)
+        with self._lock:
+            self._close_live_view()
         path = str(self._param("timing_log"))
         if path:
             with self._lock:
