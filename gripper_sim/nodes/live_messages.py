@@ -57,6 +57,7 @@ TYPES: dict[str, str] = {
     **{m.contact_wrench_topic(b): WRENCH for b in BODY_NAMES},
     **{m.contact_point_topic(b): POINT for b in BODY_NAMES},
     scene.CONTACT_MARKERS: MARKER_ARRAY,
+    m.JOINT_LIMITS: JOINT_STATE,
     m.MARKERS: MARKER_ARRAY,
     m.TRIAL_ID: UINT32,
     m.TRIAL_STATUS: STATUS,
@@ -75,6 +76,7 @@ TICK_TOPICS: tuple[str, ...] = (
     *(m.contact_wrench_topic(b) for b in BODY_NAMES),
     *(m.contact_point_topic(b) for b in BODY_NAMES),
     scene.CONTACT_MARKERS,
+    m.JOINT_LIMITS,
     m.MARKERS,
 )
 #: Transient-local in ROS: their last message is sent again to a client that subscribes.
@@ -117,7 +119,8 @@ def tick_messages(
 ) -> list[LiveMessage]:
     """The messages of one tick stamped `t`: /joint_states and /tf always; with `full`
     also /clock, /object/pose and /twist, /contact/state, the wrench and point of each
-    body in `bodies`, and /contact/markers with `markers_text` unless that is None."""
+    body in `bodies`, and /contact/markers (with `markers_text`) and /joint_limits unless
+    `markers_text` is None."""
     out: list[LiveMessage] = [(m.JOINT_STATES, JOINT_STATE, m.joint_state_cdr(engine, t))]
     tf = scene.TF_TOPIC, scene.TF_TYPE
     out.append((*tf, scene.tf_links_cdr(inputs.P, inputs.L_L, engine.q.tolist(), t)))
@@ -144,6 +147,7 @@ def tick_messages(
             markers_text,
         )
         out.append((scene.CONTACT_MARKERS, MARKER_ARRAY, cdr))
+        out.append((m.JOINT_LIMITS, JOINT_STATE, m.joint_limits_cdr(inputs, t)))
     return out
 
 

@@ -17,7 +17,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..engine import Engine
-from ..params import JOINT_NAMES
+from ..params import JOINT_NAMES, GraspInputs
 from .cdr import Layout
 
 __all__ = [
@@ -34,6 +34,7 @@ __all__ = [
     "DIAGNOSTICS",
     "GRASP_PHASE",
     "GRASP_OUTCOME",
+    "JOINT_LIMITS",
     "contact_wrench_topic",
     "contact_point_topic",
     "DATA_QOS",
@@ -46,6 +47,7 @@ __all__ = [
     "split_ns",
     "joint_state_cdr",
     "joint_command_cdr",
+    "joint_limits_cdr",
     "clock_cdr",
     "object_cdr",
     "contact_state_cdr",
@@ -70,6 +72,7 @@ MARKERS = "/hand/markers"
 DIAGNOSTICS = "/diagnostics"
 GRASP_PHASE = "/grasp/phase"
 GRASP_OUTCOME = "/grasp/outcome"
+JOINT_LIMITS = "/joint_limits"
 
 #: Per-tick data: reliable, so that a recorder or a test sees every tick.
 DATA_QOS = QoSProfile(
@@ -133,6 +136,14 @@ def joint_state_cdr(engine: Engine, t: Stamp) -> bytes:
     """sensor_msgs/JointState: closing-positive q (rad), realised speeds (rad/s), resisting
     torques (N m), in JOINT_NAMES order."""
     return JOINT_STATE_CDR.pack(t, engine.q.tolist(), engine.qd.tolist(), engine.effort.tolist())
+
+
+def joint_limits_cdr(inputs: GraspInputs, t: Stamp) -> bytes:
+    """/joint_limits (sensor_msgs/JointState, JOINT_NAMES order): position = the travel
+    limits (rad), velocity = the drive speeds omega (rad/s), effort = the torque
+    thresholds T_A..T_D (N m) of the trial; sent with the markers so that a plot shows the
+    thresholds as lines next to the efforts."""
+    return JOINT_STATE_CDR.pack(t, inputs.q_max, inputs.omegas, inputs.torque_limits)
 
 
 def joint_command_cdr(t: Stamp, velocities: Sequence[float]) -> bytes:

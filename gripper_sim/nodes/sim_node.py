@@ -243,6 +243,7 @@ class SimNode(Node):
         ]
         self._marker_pub = self.create_publisher(MarkerArray, m.MARKERS, m.latched_qos(1))
         self._contact_markers_pub = self.create_publisher(MarkerArray, scene.CONTACT_MARKERS, qos)
+        self._limits_pub = self.create_publisher(JointState, m.JOINT_LIMITS, qos)
         self._trial_pub = self.create_publisher(UInt32, m.TRIAL_ID, m.latched_qos(1))
         self._status_pub = self.create_publisher(
             DiagnosticStatus, m.TRIAL_STATUS, m.latched_qos(10)
@@ -471,6 +472,7 @@ class SimNode(Node):
         if period and self._clock_ns >= self._next_marker_ns and wall >= self._next_marker_wall:
             text = live.contact_text(self._phase_text, mask)
             self._contact_markers_pub.publish(self._contact_markers(engine, t, text))
+            self._limits_pub.publish(m.joint_limits_cdr(self._trial_inputs, t))
             self._next_marker_ns = self._clock_ns + period  # sim time, and at most as
             self._next_marker_wall = wall + period  # often in wall time (lockstep)
         return bodies, text
