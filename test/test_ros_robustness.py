@@ -1,25 +1,42 @@
-"""Robustness of the nodes against what the middleware and rcl do: command-line overrides.
+"""Robustness of the nodes against what rcl and the middleware do.
 
-`spin.rcl_value` types a `-p` value the way rcl does (the nodes compare it with what rcl
-kept to find overrides that rcl dropped for their type); checked here against rcl itself,
-in this process, in a private domain on loopback.
+- Command-line overrides: `spin.rcl_value` types a `-p` value the way rcl does (the nodes
+  compare it with what rcl kept to find overrides that rcl dropped for their type);
+  checked against rcl itself, in this process.
+- The recorder's split=trial: messages of trials that follow each other fast go into their
+  own trial's bags whatever order the middleware delivers them in (a scripted stand-in,
+  test/ros_helpers/trial_sim.py, and the real nodes in lockstep).
+
+Processes run in a private ROS domain on loopback; every wait has a generous timeout and
+nothing depends on wall-clock speed.
 """
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.context import Context
 from rclpy.node import Node
-from ros_helpers.graph import domain
+from ros_helpers.graph import TIMEOUT, NodeProcs, Probe, domain
 
+from gripper_sim.bagtools import read_bag_messages
+from gripper_sim.client import GraspClient
+from gripper_sim.nodes.messages import latched_qos, nanoseconds
 from gripper_sim.nodes.spin import command_line_overrides, rcl_value
 
 pytestmark = pytest.mark.ros
+
+HELPERS = Path(__file__).resolve().parent / "ros_helpers"
 
 #: Spellings whose type is easy to get wrong: octal and hex integers, a leading 0 that is
 #: no octal (a double), YAML's and C's infinities, out-of-range numbers (strings in rcl),
@@ -64,3 +81,158 @@ def test_command_line_overrides_inside_ros_args_only() -> None:
     args += ["--params-file", "f.yaml", "--param", "z:=[a]", "--", "-p", "w:=3"]
     found = [(o.node, o.name, o.value) for o in command_line_overrides(args)]
     assert found == [("gripper_sim", "y", 2.5), (None, "z", ["a"])]
+
+
+# ---------------------------------------------------------------------- recorder, split=trial
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[NodeProcs]:
+    procs = NodeProcs(tmp_path, domain(82))
+    try:
+        yield procs
+    finally:
+        procs.close()
+
+
+def _recorder(procs: NodeProcs, out: Path, *params: str) -> subprocess.Popen[bytes]:
+    argv = [sys.executable, "-m", "gripper_sim.nodes.recorder", "--ros-args"]
+    for p in (f"output:={out}", "bag_name:=run", "split:=trial", *params):
+        argv += ["-p", p]
+    return procs.start("recorder", argv)
+
+
+def _values(msg: Any) -> dict[str, str]:
+    return {kv.key: kv.value for kv in msg.values}
+
+
+def test_fast_trials_land_in_their_own_bags(procs: NodeProcs, tmp_path: Path) -> None:
+    """Trials 25 ms apart, with what the middleware does under load: lost /trial_id (3, 8),
+    states delivered before their trial's announcement (5, 6, 12), every outcome three
+    trials late. Each trial's bag holds exactly its own messages."""
+    n, ticks = 30, 25
+    skip = {3, 8}
+    out = tmp_path / "bags"
+    rec = _recorder(procs, out, "trial_grace:=60.0", "qos_depth:=100000")
+    argv = [sys.executable, str(HELPERS / "trial_sim.py"), "--trials", str(n)]
+    argv += ["--ticks", str(ticks), "--late", "3", "--skip-ids", "3,8", "--early", "5,6,12"]
+    sim = procs.start("trial_sim", argv)
+    assert procs.wait(sim) == 0, procs.output(sim)
+    report = json.loads(procs.output(sim).strip().splitlines()[-1])
+    assert report["acked"] and report["ids"] == [k for k in range(1, n + 1) if k not in skip]
+    assert procs.stop(rec) == 0, procs.output(rec)
+
+    assert sorted(p.name for p in out.iterdir()) == [f"run_trial{k:04d}" for k in range(1, n + 1)]
+    for trial in range(1, n + 1):
+        by_topic: dict[str, list[Any]] = {}
+        for topic, _, _, msg in read_bag_messages(out / f"run_trial{trial:04d}"):
+            by_topic.setdefault(topic, []).append(msg)
+        where = f"trial {trial}: {sorted((t, len(m)) for t, m in by_topic.items())}"
+        assert set(by_topic) <= {
+            "/trial_id", "/trial/status", "/grasp/outcome", "/joint_states", "/contact/state"
+        }, where  # fmt: skip
+        states = by_topic.get("/joint_states", [])
+        assert [int(m.position[0]) for m in states] == list(range(ticks)), where  # in order
+        assert {m.velocity[0] for m in states} == {float(trial)}, where
+        assert [m.data for m in by_topic.get("/contact/state", [])] == [trial] * ticks, where
+        statuses = [_values(m) for m in by_topic.get("/trial/status", [])]
+        assert [(s["trial_id"], s["state"]) for s in statuses] == [
+            (str(trial), "ready"),
+            (str(trial), "ended"),
+        ], where
+        outcomes = [_values(m)["trial_id"] for m in by_topic.get("/grasp/outcome", [])]
+        assert outcomes == [str(trial)], where
+        ids = [m.data for m in by_topic.get("/trial_id", [])]
+        # a depth-1 writer may lose an id for real: then the status announces the trial
+        assert ids == [] if trial in skip else ids in ([trial], []), where
+    assert "WARN" not in procs.output(rec), procs.output(rec)
+
+
+#: The nodes' topics (the recorder records them all).
+TOPICS = ("/joint", "/object", "/contact", "/clock", "/trial", "/grasp", "/hand")
+
+
+def _stamp_of(topic: str, msg: Any) -> int | None:
+    """The sim-time stamp of a message of the simulator's stamped topics."""
+    if topic == "/clock":
+        return int(nanoseconds(msg.clock))
+    if topic.endswith("/markers"):
+        return int(nanoseconds(msg.markers[0].header.stamp)) if msg.markers else None
+    if topic == "/diagnostics":  # stamped in wall time
+        return None
+    header = getattr(msg, "header", None)
+    return int(nanoseconds(header.stamp)) if header is not None else None
+
+
+def test_lockstep_trials_through_the_nodes_land_in_their_own_bags(
+    procs: NodeProcs, tmp_path: Path
+) -> None:
+    """sim_node (lockstep), grasp_controller and the recorder, grasps back to back: every
+    message that says which trial it is of (trial id, sim-time stamp) is in that trial's
+    bag, and every trial has a bag."""
+    out = tmp_path / "bags"
+    rec = _recorder(procs, out)
+    probe = Probe(procs.domain_id, "robustness_probe")
+    try:
+        probe.record(DiagnosticStatus, "/grasp/outcome", latched_qos(10))
+        probe.spin_until(lambda: "recorder" in probe.node.get_node_names(), TIMEOUT, "recorder")
+        procs.node("sim_node", "mode:=lockstep")
+        procs.node("grasp_controller")
+
+        def recorded() -> bool:  # the recorder subscribes to every topic the nodes publish
+            node = probe.node
+            topics = [t for t, _ in node.get_topic_names_and_types() if t.startswith(TOPICS)]
+            return len(topics) >= 15 and all(
+                "recorder" in {i.node_name for i in node.get_subscriptions_info_by_topic(t)}
+                for t in topics
+                if node.count_publishers(t) > 0
+            )
+
+        probe.spin_until(recorded, TIMEOUT, "the nodes and the recorder's subscriptions")
+        probe.spin_for(1.0)  # let every endpoint match
+        client = GraspClient(probe.node, executor=probe.executor)
+        starts = [(0.0, 0.12), (0.09, 0.06), (0.05, 0.08), (-0.08, 0.1)] * 2
+        results = [client.grasp_at(x, y, timeout=TIMEOUT) for x, y in starts]
+        probe.spin_until(lambda: len(probe.messages["/grasp/outcome"]) >= len(starts), TIMEOUT)
+    finally:
+        probe.close()
+    for proc in procs.procs[1:]:
+        assert procs.stop(proc) == 0, procs.output(proc)
+    assert procs.stop(rec) == 0, procs.output(rec)
+
+    trials = [r.trial_id for r in results]
+    bags = {int(p.name.rsplit("_trial", 1)[1]): p for p in out.iterdir()}
+    assert set(trials) <= set(bags) and set(bags) == set(range(1, max(trials) + 1)), bags
+    content = {trial: list(read_bag_messages(bag)) for trial, bag in bags.items()}
+    starts_ns: dict[int, int] = {}
+    for messages in content.values():
+        for topic, _, _, msg in messages:
+            if topic == "/trial/status":
+                v = _values(msg)
+                starts_ns[int(v["trial_id"])] = int(v["trial_start_ns"])
+    assert set(starts_ns) == set(bags)
+
+    def trial_of(topic: str, msg: Any) -> int | None:
+        if topic == "/trial_id":
+            return int(msg.data)
+        if topic in ("/trial/status", "/grasp/outcome"):
+            return int(_values(msg)["trial_id"])
+        if topic == "/grasp/phase":
+            sim_trial = _values(msg)["sim_trial_id"]
+            return int(sim_trial) if sim_trial else None
+        stamp = _stamp_of(topic, msg)
+        if stamp is None:
+            return None
+        return max((t for t, s in starts_ns.items() if s <= stamp), default=min(starts_ns))
+
+    checked = 0
+    for trial, messages in content.items():
+        wrong = [
+            (t, trial_of(t, m)) for t, _, _, m in messages if trial_of(t, m) not in (None, trial)
+        ]
+        assert not wrong, f"bag of trial {trial} holds messages of other trials: {wrong[:5]}"
+        checked += sum(trial_of(t, m) is not None for t, _, _, m in messages)
+    for result in results:  # the grasp's own trial: its outcome and every state
+        ticks = [m for t, _, _, m in content[result.trial_id] if t == "/joint_states"]
+        outcomes = [_values(m) for t, _, _, m in content[result.trial_id] if t == "/grasp/outcome"]
+        assert [o["trial_id"] for o in outcomes] == [str(result.trial_id)]
+        assert len({nanoseconds(m.header.stamp) for m in ticks}) == result.steps + 1
+    assert checked > 10_000, checked
