@@ -6,6 +6,8 @@
 - The recorder's split=trial: messages of trials that follow each other fast go into their
   own trial's bags whatever order the middleware delivers them in (a scripted stand-in,
   test/ros_helpers/trial_sim.py, and the real nodes in lockstep).
+- Lockstep with lost commands: grasp_controller answers a republished state again with the
+  same command, and the trial still equals simulate().
 
 Processes run in a private ROS domain on loopback; every wait has a generous timeout and
 nothing depends on wall-clock speed.
@@ -21,18 +23,23 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.context import Context
 from rclpy.node import Node
-from ros_helpers.graph import TIMEOUT, NodeProcs, Probe, domain
+from rclpy.serialization import deserialize_message
+from ros_helpers.graph import PARAMS, TIMEOUT, NodeProcs, Probe, domain
+from sensor_msgs.msg import JointState
 
 from gripper_sim.bagtools import read_bag_messages
 from gripper_sim.client import GraspClient
-from gripper_sim.nodes.messages import latched_qos, nanoseconds
+from gripper_sim.engine import simulate
+from gripper_sim.nodes.messages import latched_qos, nanoseconds, values_of
 from gripper_sim.nodes.spin import command_line_overrides, rcl_value
+from gripper_sim.params import GraspInputs
 
 pytestmark = pytest.mark.ros
 
@@ -236,3 +243,98 @@ def test_lockstep_trials_through_the_nodes_land_in_their_own_bags(
         assert [o["trial_id"] for o in outcomes] == [str(result.trial_id)]
         assert len({nanoseconds(m.header.stamp) for m in ticks}) == result.steps + 1
     assert checked > 10_000, checked
+
+
+# ---------------------------------------------------------------------- lost commands
+RELAY = "/joint_commands_relay"
+
+
+def test_lost_commands_are_sent_again_and_the_trial_equals_simulate(
+    procs: NodeProcs, tmp_path: Path
+) -> None:
+    """In lockstep a command lost on the way (here: dropped by a relay between the
+    controller and the sim, the trial's first one and the one of tick 100) leaves the sim
+    waiting; it republishes the state after 0.5 s and the controller answers it with the
+    same command, without stepping its drive again: the trial equals simulate() bit for bit."""
+    x, y = 0.05, 0.08
+    probe = Probe(procs.domain_id, "relay_probe")
+    try:
+        sent: dict[int, list[bytes]] = {}  # stamp -> commands the controller sent for it
+        dropped: list[int] = []
+        plan = {"armed": False, "drop": {0, 100}, "seen": 0}
+        out_pub = probe.node.create_publisher(JointState, "/joint_commands", 1000)
+        holder: dict[str, Any] = {}
+
+        def forward(data: bytes) -> None:
+            sub = holder["sub"]
+            batch = [data]
+            with sub.handle:
+                while (taken := sub.handle.take_message(JointState, True)) is not None:
+                    batch.append(taken[0])
+            for raw in batch:
+                ns = int(nanoseconds(deserialize_message(raw, JointState).header.stamp))
+                first = ns not in sent
+                sent.setdefault(ns, []).append(raw)
+                if plan["armed"] and first:
+                    plan["seen"] += 1
+                    if plan["seen"] - 1 in plan["drop"]:
+                        dropped.append(ns)
+                        continue  # lost: the sim never gets it
+                out_pub.publish(raw)
+
+        holder["sub"] = probe.node.create_subscription(JointState, RELAY, forward, 1000, raw=True)
+        states = probe.record_raw(JointState, "/joint_states")
+        probe.record(DiagnosticStatus, "/trial/status", latched_qos(10))
+        procs.node("sim_node", "mode:=lockstep")
+        argv = [sys.executable, "-m", "gripper_sim.nodes.grasp_controller", "--ros-args"]
+        argv += ["--params-file", str(PARAMS), "-r", f"/joint_commands:={RELAY}"]
+        procs.start("grasp_controller", argv)
+        probe.spin_until(
+            lambda: (
+                probe.node.count_subscribers("/joint_commands") > 0
+                and probe.node.count_publishers(RELAY) > 0
+                and probe.node.count_publishers("/grasp/outcome") > 0
+            ),
+            TIMEOUT,
+            "sim_node and grasp_controller",
+        )
+        probe.spin_for(1.0)  # let every endpoint match
+        client = GraspClient(probe.node, executor=probe.executor)
+        client.set_start(x, y)
+        plan["armed"] = True
+        result = client.grasp_at(x, y, timeout=TIMEOUT)
+        probe.spin_until(
+            lambda: any(
+                s["trial_id"] == str(result.trial_id) and s["state"] == "ended"
+                for s in (values_of(m) for m in probe.messages["/trial/status"])
+            ),
+            TIMEOUT,
+            "the trial's end",
+        )
+        statuses = [values_of(m) for m in probe.messages["/trial/status"]]
+    finally:
+        probe.close()
+    for proc in procs.procs:
+        assert procs.stop(proc) == 0, procs.output(proc)
+
+    expected = simulate(GraspInputs(x_i=x, y_i=y))
+    assert (result.outcome, result.steps, result.time) == (
+        expected.outcome,
+        expected.steps,
+        expected.time,
+    )
+    assert result.final == (expected.final["x"], expected.final["y"], expected.final["theta"])
+    ready = next(
+        s for s in statuses if s["trial_id"] == str(result.trial_id) and s["state"] == "ready"
+    )
+    start_ns = int(ready["trial_start_ns"])
+    assert dropped == [start_ns, start_ns + 100 * 1_000_000]
+    for ns in dropped:  # answered again, with the very same command
+        assert len(sent[ns]) >= 2 and len(set(sent[ns])) == 1, (ns, len(sent[ns]))
+    assert all(len(set(copies)) == 1 for copies in sent.values())
+    by_stamp: dict[int, Any] = {}
+    for raw in states:
+        msg = deserialize_message(raw, JointState)
+        by_stamp.setdefault(int(nanoseconds(msg.header.stamp)), msg)
+    q = np.array([by_stamp[start_ns + k * 1_000_000].position for k in range(expected.steps + 1)])
+    assert np.array_equal(q, expected.q), "joint positions are not bit-identical to simulate()"

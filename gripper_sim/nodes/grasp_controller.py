@@ -1,7 +1,9 @@
 """`grasp_controller`: the triggered drive of both fingers on the measured joint states.
 
 Runs the engine's `Drive` on every /joint_states message (efforts are the resisting
-torques) and answers it on /joint_commands, stamped with the state's stamp. When both
+torques) and answers it on /joint_commands, stamped with the state's stamp; a state it has
+answered already (lockstep republishes an unanswered one) gets the same command again, the
+drive stepping once per tick. When both
 motors are off and the sim reports the trial's end on /trial/status, the outcome is
 classified with `classify_pose` (the check `simulate()` ends with) and published on
 /grasp/outcome. Services and topics: docs/ROS.md ("grasp_controller").
@@ -83,6 +85,7 @@ class GraspController(Node):
         self._trial_inputs = self._inputs
         self._start_ns = 0
         self._answered_ns = -1
+        self._sent: tuple[int, bytes] = (-1, b"")  # stamp (ns) and CDR of the last command
         self._last: Joints | None = None  # the latest /joint_states
         self._last_ns = -1
         self._phases = self._drive.phases
@@ -190,6 +193,13 @@ class GraspController(Node):
             return
         ns = joints.ns
         self._last, self._last_ns = joints, ns
+        if ns == self._sent[0] and self._state != IDLE:
+            # The same state again: in lockstep the sim republishes a state it has no answer
+            # to (the command was lost, e.g. before discovery completed). Send the same
+            # command again; stepping the drive a second time would break the equivalence
+            # with simulate() (one drive update per tick).
+            self._cmd_pub.publish(self._sent[1])
+            return
         if ns <= self._answered_ns or ns < self._start_ns:
             return
         if self._state in (GRASPING, FINISHING):
@@ -219,9 +229,15 @@ class GraspController(Node):
         t = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
         return Joints(m.nanoseconds(msg.header.stamp), t, position, effort)
 
+    def _command(self, joints: Joints, velocities: Sequence[float]) -> None:
+        """Publish the command answering `joints` and keep it for a republished state."""
+        data = m.joint_command_cdr(joints.stamp, velocities)
+        self._cmd_pub.publish(data)
+        self._sent = (joints.ns, data)
+
     def _answer_grasp(self, joints: Joints) -> None:
         cmd = self._drive.update(joints.position, joints.effort)
-        self._cmd_pub.publish(m.joint_command_cdr(joints.stamp, cmd.tolist()))
+        self._command(joints, cmd.tolist())
         self._answered_ns = joints.ns
         ns = joints.ns
         phases = self._drive.phases
@@ -244,7 +260,7 @@ class GraspController(Node):
                 if gap > OPEN_TOL:
                     cmd[j] = -min(omegas[j], gap / dt)
                     break
-        self._cmd_pub.publish(m.joint_command_cdr(joints.stamp, cmd))
+        self._command(joints, cmd)
         self._answered_ns = ns
         left = sum(max(0.0, q[j] - q0[j]) for j in range(4))
         if left < self._open_best - 1e-12:
@@ -254,7 +270,7 @@ class GraspController(Node):
         if not any(cmd):
             self._set_state(IDLE, ns, opened=True)
         elif self._open_idle > OPEN_STALL_TICKS:
-            self._cmd_pub.publish(m.joint_command_cdr(joints.stamp, [0.0] * 4))
+            self._command(joints, [0.0] * 4)
             self.get_logger().warning("opening made no progress: the joints are blocked")
             self._set_state(IDLE, ns)
 
@@ -385,6 +401,7 @@ class GraspController(Node):
         self._trial = trial
         self._start_ns = int(sim["trial_start_ns"])
         self._answered_ns = -1
+        self._sent = (-1, b"")
         self._set_state(GRASPING)
         last = self._last
         if last is not None and last.ns >= self._start_ns:
@@ -399,13 +416,13 @@ class GraspController(Node):
             self._set_state(FINISHING)
             last = self._last
             if last is not None and last.ns >= self._start_ns:
-                self._cmd_pub.publish(m.joint_command_cdr(last.stamp, [0.0] * 4))
+                self._command(last, [0.0] * 4)
             response.success = True
             response.message = f"motors off: trial {self._trial} ends where it is"
             return response
         if self._state == OPENING:
             if self._last is not None:
-                self._cmd_pub.publish(m.joint_command_cdr(self._last.stamp, [0.0] * 4))
+                self._command(self._last, [0.0] * 4)
             self._set_state(IDLE)
             response.success, response.message = True, "opening stopped"
             return response
