@@ -46,6 +46,7 @@ class Bag:
     encodings: dict[str, str] = field(default_factory=dict)  # topic -> message encoding
     messages: dict[str, list[Any]] = field(default_factory=lambda: defaultdict(list))
     log_times: dict[str, list[int]] = field(default_factory=lambda: defaultdict(list))
+    counts: dict[str, int] = field(default_factory=dict)  # topic -> messages per the summary
 
 
 def read_bag(bag_dir: Path) -> Bag:
@@ -63,6 +64,9 @@ def read_bag(bag_dir: Path) -> Bag:
             schema = summary.schemas[channel.schema_id]
             out.schemas[channel.topic] = (schema.name, schema.encoding, schema.data.decode())
             out.encodings[channel.topic] = channel.message_encoding
+            stats = summary.statistics
+            assert stats is not None, f"{path}: no statistics"
+            out.counts[channel.topic] = stats.channel_message_counts.get(channel.id, 0)
         for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=True):
             out.messages[channel.topic].append(decoded)
             out.log_times[channel.topic].append(message.log_time)

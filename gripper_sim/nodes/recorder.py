@@ -15,6 +15,9 @@ Parameters (see docs/ROS.md, "Recorder"):
   except /rosout and /parameter_events (and hidden topics), re-discovered every 0.5 s.
 - `qos_depth` (integer, 1000): KEEP_LAST depth of every subscription.
 - `trial_grace` (double, 10 s): split=trial: how late a message may arrive (see below).
+- `tf` (bool, true): write /tf (tf2_msgs/TFMessage) into every bag, computed from the
+  recorded /joint_states, /object/pose and /trial/status (nodes/tf_synth.py): the frame
+  tree Foxglove's 3D panel needs; the graph's own /tf is then not recorded.
 
 Log time of each message = the time the recorder takes it from the middleware, on the node
 clock (system time, or /clock when `use_sim_time` is true).
@@ -82,7 +85,10 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from ..errors import InputError
+from .scene import TF_TOPIC, TF_TYPE
 from .spin import check_overrides, declare_typed, parameter_error_line, remember_arguments
+from .tf_synth import SOURCE_TOPICS as TF_SOURCES
+from .tf_synth import TfSynthesizer
 
 __all__ = ["TRIAL_TOPIC", "STATUS_TOPIC", "Recorder", "main", "validate_parameter"]
 
@@ -123,6 +129,9 @@ TAKE_BATCH = 256
 RELEASE_BATCH = 4096
 MAX_QOS_DEPTH = 1_000_000
 
+#: The recorder's parameters (validated by `validate_parameter`).
+PARAMETERS = ("output", "bag_name", "split", "qos_depth", "trial_grace", "tf", "topics")
+
 EXIT_OK = 0
 EXIT_WRITE_ERROR = 1
 EXIT_BAD_INPUT = 2
@@ -146,6 +155,9 @@ def validate_parameter(name: str, value: Any) -> str | None:
             return "must be a non-empty directory name"
         if "/" in value or value in (".", ".."):
             return "must be a plain directory name (no '/'); put the directory in 'output'"
+    elif name == "tf":
+        if not isinstance(value, bool):
+            return "must be true or false"
     elif name == "split":
         if value not in SPLIT_MODES:
             return "must be 'session' or 'trial'"
@@ -193,6 +205,7 @@ class _Bag:
     trial: int | None
     conns: dict[str, Connection] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
+    tf: TfSynthesizer | None = None  # parameter `tf`: /tf from this bag's states
 
 
 @dataclass
@@ -284,6 +297,13 @@ class Recorder(Node):
             "after a later trial became known; a message waits at most that long for a "
             "possible next trial's announcement)",
         )
+        self._declare(
+            "tf",
+            True,
+            "write /tf computed from /joint_states, /object/pose and /trial/status (the "
+            "frame tree Foxglove needs, docs/FOXGLOVE.md); the graph's own /tf is then not "
+            "recorded",
+        )
         self.declare_parameter(
             "topics",
             Parameter.Type.STRING_ARRAY,
@@ -294,7 +314,7 @@ class Recorder(Node):
         except ParameterUninitializedException:  # not overridden: initialise to []
             self.set_parameters([Parameter("topics", Parameter.Type.STRING_ARRAY, [])])
         check_overrides(self)
-        for name in ("output", "bag_name", "split", "qos_depth", "trial_grace", "topics"):
+        for name in PARAMETERS:
             value = self._param(name)
             reason = validate_parameter(name, list(value) if name == "topics" else value)
             if reason is not None:
@@ -320,6 +340,19 @@ class Recorder(Node):
         self._refused: int | None = None  # the trial whose bag could not be created
         self._closed = False
         self._log_clock: Any = self.get_clock()  # a ROSClock: follows use_sim_time
+        self._tf = bool(self._param("tf"))
+        self._geometry: tuple[float, float] | None = None  # (P, L_L) of the latest status
+        self._tf_topic = _Topic(
+            name=TF_TOPIC,
+            msgtype=TF_TYPE,
+            msg_cls=None,
+            msgdef=self._typestore.generate_msgdef(TF_TYPE, ros_version=2)[0],
+            rihs01=self._typestore.hash_rihs01(TF_TYPE),
+            offered_qos=[],
+            recorded=True,
+        )
+        if self._tf:
+            self._skipped.add(TF_TOPIC)  # written by this recorder, not taken from the graph
         self._now: Callable[[], int] = time.time_ns
 
         if self.split == "session":
@@ -354,7 +387,7 @@ class Recorder(Node):
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for p in params:
-            if p.name not in ("output", "bag_name", "split", "qos_depth", "trial_grace", "topics"):
+            if p.name not in PARAMETERS:
                 continue
             value = list(p.value) if p.name == "topics" and p.value is not None else p.value
             reason = validate_parameter(p.name, value)
@@ -362,7 +395,7 @@ class Recorder(Node):
                 return SetParametersResult(
                     successful=False, reason=f"{p.name} = {p.value!r}: {reason}"
                 )
-            if p.name in ("output", "bag_name", "split") and value != self._param(p.name):
+            if p.name in ("output", "bag_name", "split", "tf") and value != self._param(p.name):
                 return SetParametersResult(
                     successful=False,
                     reason=f"{p.name} is fixed while recording; restart the recorder to change it",
@@ -532,9 +565,14 @@ class Recorder(Node):
     def _write(self, bag: _Bag, name: str, log_ns: int, data: bytes) -> None:
         conn = bag.conns.get(name)
         if conn is None:
-            conn = self._add_connection(bag, self._topics[name])
+            topic = self._tf_topic if name == TF_TOPIC else self._topics[name]
+            conn = self._add_connection(bag, topic)
         bag.writer.write(conn, log_ns, data)
         bag.counts[name] += 1
+        if bag.tf is not None and name in TF_SOURCES:
+            for tf_log_ns, tf_data in bag.tf.feed(name, data, log_ns):
+                self._write(bag, TF_TOPIC, tf_log_ns, tf_data)
+            self._geometry = bag.tf.geometry or self._geometry
 
     # ------------------------------------------------------------------ trials
     def _on_trial(self, data: bytes, source_ns: int) -> int | None:
@@ -739,6 +777,8 @@ class Recorder(Node):
         if trial is not None:
             writer.set_custom_data("gripper_sim.trial_id", str(trial))
         bag = _Bag(path=path, writer=writer, trial=trial)
+        if self._tf:
+            bag.tf = TfSynthesizer(self._geometry)
         for topic in self._topics.values():
             if topic.recorded:
                 self._add_connection(bag, topic)

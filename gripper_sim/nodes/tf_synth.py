@@ -36,10 +36,20 @@ def _store() -> Any:
 class TfSynthesizer:
     """Turns recorded messages into /tf messages (CDR bytes), see the module docstring."""
 
-    def __init__(self) -> None:
-        self._geometry: tuple[float, float] | None = None  # (P, L_L), m
+    def __init__(self, geometry: tuple[float, float] | None = None) -> None:
+        self._geometry = geometry  # (P, L_L), m: from a status, or the previous bag's
         self._pending: list[tuple[tuple[int, int], list[float], Any]] = []
         self.dropped = 0  # states that arrived before any status and did not fit PENDING_MAX
+
+    @property
+    def geometry(self) -> tuple[float, float] | None:
+        """(P, L_L) in m of the latest /trial/status, or None before any."""
+        return self._geometry
+
+    @property
+    def waiting(self) -> int:
+        """States held until a /trial/status gives the geometry."""
+        return len(self._pending)
 
     def feed(self, topic: str, data: bytes, tag: Any = None) -> list[tuple[Any, bytes]]:
         """The /tf messages that `data` on `topic` implies, each with the `tag` of the
