@@ -1,7 +1,8 @@
 """Stand-in for sim_node and grasp_controller that runs short trials back to back.
 
 For the recorder's split=trial test: `--trials` trials of `--ticks` ticks each (dt = 1 ms
-of sim time, trial k starting at stamp TRIAL_NS * k), published as the simulator does:
+of sim time, trial k starting at stamp TRIAL_NS * k = k * 1000 s), published as the
+simulator does:
 /trial_id (std_msgs/UInt32, reliable, transient-local, depth 1), /trial/status `ready`
 (trial_id, trial_start_ns, stamp_ns = the last state before it), then per tick a
 /joint_states (stamped, position[0] = the tick's index in the trial, velocity[0] = the
@@ -34,7 +35,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt8, UInt32
 
 DT_NS = 1_000_000
-TRIAL_NS = 1_000_000_000  # trial k starts at k s of sim time
+TRIAL_NS = 1_000 * 1_000_000_000  # trial k starts at k * 1000 s of sim time
 DATA_QOS = QoSProfile(
     depth=100_000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
 )
@@ -72,6 +73,8 @@ def main() -> int:
     p.add_argument("--early-ticks", type=int, default=5)
     p.add_argument("--wait-timeout", type=float, default=60.0)
     args = p.parse_args()
+    if not 0 < args.ticks < TRIAL_NS // DT_NS:
+        p.error(f"--ticks must be in [1, {TRIAL_NS // DT_NS - 1}]")
     rclpy.init()
     node = Node("trial_sim")
     try:
