@@ -306,6 +306,8 @@ def test_sigkill_then_bag_recover(
         ("qos_depth:=abc", "qos_depth"),
         ("bag_name:=a/b", "bag_name"),
         ("topics:=[joint_states]", "topics"),
+        ("trial_grace:=-1", "trial_grace"),
+        ("trial_grace:=abc", "trial_grace"),
     ],
 )
 def test_bad_parameter_at_startup(procs: Procs, tmp_path: Path, param: str, name: str) -> None:
@@ -326,13 +328,15 @@ def test_bad_parameter_at_runtime_is_rejected(procs: Procs, tmp_path: Path) -> N
         ["qos_depth", 0],
         ["split", "trial"],
         ["topics", ["no_slash"]],
+        ["trial_grace", -1.0],
         ["qos_depth", 500],
+        ["trial_grace", 3],  # an integer: that many seconds
     ]
     proc = procs.start("set_param", [sys.executable, str(SET_PARAM), "recorder", json.dumps(spec)])
     assert procs.wait(proc) == 0, procs.stderr(proc)
     results = json.loads(procs.stdout(proc).strip().splitlines()[-1])
     by = [(r["name"], r["successful"], r["reason"]) for r in results]
-    assert [ok for _, ok, _ in by] == [False, False, False, False, True], by
+    assert [ok for _, ok, _ in by] == [False, False, False, False, False, True, True], by
     for name, ok, reason in by:
         if not ok:
             assert reason.startswith(name), reason
@@ -340,3 +344,19 @@ def test_bad_parameter_at_runtime_is_rejected(procs: Procs, tmp_path: Path) -> N
     assert "fixed while recording" in by[2][2]
     assert procs.stop(rec, signal.SIGTERM) == 0, procs.stderr(rec)
     assert (out / "run" / "metadata.yaml").is_file()
+
+
+def test_integer_trial_grace_at_startup_is_seconds(procs: Procs, tmp_path: Path) -> None:
+    """`-p trial_grace:=3` (an integer for a double parameter) starts the recorder with 3.0."""
+    from rcl_interfaces.srv import GetParameters
+    from ros_helpers.graph import Probe
+
+    rec = procs.recorder(f"output:={tmp_path / 'bags'}", "split:=trial", "trial_grace:=3")
+    probe = Probe(int(os.environ["ROS_DOMAIN_ID"]), "grace_probe")
+    try:
+        request = GetParameters.Request(names=["trial_grace"])
+        (value,) = probe.call(GetParameters, "/recorder/get_parameters", request).values
+    finally:
+        probe.close()
+    assert (value.type, value.double_value) == (3, 3.0)  # ParameterType.PARAMETER_DOUBLE
+    assert procs.stop(rec, signal.SIGINT) == 0, procs.stderr(rec)
