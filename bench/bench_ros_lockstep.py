@@ -12,7 +12,7 @@ average (the machine may be shared).
 
 Usage: .venv/bin/python bench/bench_ros_lockstep.py [--grasps 10] [--in-process]
        [--executor events|single] [--contacts touching|all|none] [--publish-every N]
-       [--no-recorder]
+       [--no-recorder] [--record-in-process]
 Runs on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) in a private ROS_DOMAIN_ID.
 """
 
@@ -71,6 +71,18 @@ def main() -> int:
     p.add_argument("--contacts", choices=("touching", "all", "none"), default="touching")
     p.add_argument("--publish-every", type=int, default=1, help="sim_node publish_every")
     p.add_argument("--no-recorder", action="store_true")
+    p.add_argument(
+        "--record-in-process",
+        action="store_true",
+        help="sim_node writes the bags itself (record_output) instead of the recorder node",
+    )
+    p.add_argument(
+        "--record-split",
+        choices=("trial", "session"),
+        default="trial",
+        help="record_split of --record-in-process (a bag per trial costs ~0.1 s per trial "
+        "to open and close)",
+    )
     args = p.parse_args()
     os.environ.update({k: v for k, v in env().items() if k.startswith("ROS_")})
 
@@ -84,12 +96,15 @@ def main() -> int:
     sim_params += [f"contact_topics:={args.contacts}", f"publish_every:={args.publish_every}"]
     if args.in_process:
         sim_params.append("with_controller:=true")
+    if args.record_in_process:
+        sim_params += [f"record_output:={work / 'own'}", "record_bag_name:=lockstep"]
+        sim_params.append(f"record_split:={args.record_split}")
     procs = {"sim": node("sim_node", sim_params, work / "sim.log")}
     if not args.in_process:
         procs["controller"] = node(
             "grasp_controller", [f"executor:={args.executor}"], work / "controller.log"
         )
-    recording = recorder_available() and not args.no_recorder
+    recording = recorder_available() and not args.no_recorder and not args.record_in_process
     if recording:
         procs["recorder"] = node(
             "recorder", [f"output:={work / 'bags'}", "bag_name:=lockstep"], work / "rec.log"
@@ -119,7 +134,9 @@ def main() -> int:
     layout = "one process (with_controller)" if args.in_process else "two processes"
     print(
         f"lockstep, {layout}, executor {args.executor}, contact_topics {args.contacts}, "
-        f"publish_every {args.publish_every}, recorder {'on' if recording else 'off'}"
+        f"publish_every {args.publish_every}, recorder {'on' if recording else 'off'}, "
+        f"in-process recording "
+        f"{('split ' + args.record_split) if args.record_in_process else 'off'}"
     )
     print(f"  {args.grasps} grasps, {ticks} ticks in {wall:.2f} s: {ticks / wall:.0f} ticks/s")
     for name, seconds in cpu.items():
@@ -132,6 +149,12 @@ def main() -> int:
             f"  recorder: {sum(counts.values())} messages in {len(counts)} topics "
             f"({counts.get('/joint_states', 0)} /joint_states)"
         )
+    if args.record_in_process:
+        from gripper_sim.bagtools import bag_topic_counts
+
+        bags = sorted((work / "own").glob("lockstep*"))
+        total = sum(sum(bag_topic_counts(b).values()) for b in bags)
+        print(f"  sim_node's own bags: {total} messages in {len(bags)} bags")
     print(f"  load average (1 min) at the end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     return 0
 

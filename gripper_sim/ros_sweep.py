@@ -1,13 +1,16 @@
 """A grid of starts through ROS 2: one recorded trial bag per start, and a manifest.
 
 `run_ros_sweep(inputs, bags)` starts sim_node (lockstep mode, so each trial equals
-`simulate()` bit for bit), grasp_controller and the recorder (`split:=trial`, output =
-`bags`) as child processes in a private ROS domain on loopback, all nodes loading one
-params file written from `inputs`. It then runs every non-interfering start of the SGR
-grid (`grid_starts`; starts whose disk overlaps the hand are skipped, as `compute_sgr`
-counts them) with `GraspClient.grasp_at`, stops the nodes with SIGINT (the recorder closes
-every bag) and writes `bags/manifest.json`: the inputs, the grid step, the starts and the
-bag of each trial. `gripper_sim.bag_sgr` computes the SGR from those bags alone.
+`simulate()` bit for bit) and grasp_controller as child processes in a private ROS domain
+on loopback, both loading one params file written from `inputs`; the trial bags
+(`sweep_trial<NNNN>` in `bags`) are written by sim_node itself (`recording="sim"`, its
+`record_output`: lossless however fast lockstep runs) or by the recorder node
+(`recording="node"`, `split:=trial`), which can lose messages when lockstep outruns it.
+It then runs every non-interfering start of the SGR grid (`grid_starts`; starts whose
+disk overlaps the hand are skipped, as `compute_sgr` counts them) with
+`GraspClient.grasp_at`, stops the nodes with SIGINT (the bags' writer closes every bag)
+and writes `bags/manifest.json`: the inputs, the grid step, the starts and the bag of
+each trial. `gripper_sim.bag_sgr` computes the SGR from those bags alone.
 
 This module imports rclpy only inside `run_ros_sweep`: the grid and manifest helpers work
 without ROS.
@@ -68,6 +71,8 @@ STOP_TIMEOUT = 30.0  # s per node after SIGINT, then SIGKILL
 SETTLE_S = 0.5  # s: let the last outcome reach the recorder before the nodes stop
 #: Before the first trial: (topic, publishing node, subscribing nodes) that must be in the
 #: graph (the lockstep loop, the controller's view of the trial, what every bag needs).
+#: "recorder" stands for the node that writes the bags: the recorder node, or gripper_sim
+#: itself with `recording="sim"` (which publishes the sim topics it writes).
 GRAPH: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("/joint_states", "gripper_sim", ("grasp_controller", "recorder")),
     ("/joint_commands", "grasp_controller", ("gripper_sim",)),
@@ -76,6 +81,10 @@ GRAPH: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("/grasp/outcome", "grasp_controller", ("recorder",)),
     ("/grasp/phase", "grasp_controller", ("recorder",)),
 )
+#: Who writes the bags: "sim" (sim_node's own recording, `record_output`: lossless at any
+#: lockstep rate) or "node" (the recorder node, which can lose messages when lockstep
+#: outruns it; docs/ROS.md).
+RECORDINGS = ("sim", "node")
 SERVICES = (
     "/gripper_sim/reset",
     "/gripper_sim/set_parameters_atomically",
@@ -215,6 +224,7 @@ class SweepResult:
     unfinished_bags: list[str] = field(default_factory=list)
     missing_bags: list[str] = field(default_factory=list)
     exit_status: dict[str, int] = field(default_factory=dict)  # of each node process
+    recording: str = "sim"  # who wrote the bags (RECORDINGS)
 
     @property
     def counts(self) -> dict[str, int]:
@@ -245,6 +255,7 @@ class SweepResult:
             "counts": self.counts,
             "ros_domain_id": self.domain_id,
             "mode": "lockstep",
+            "recording": self.recording,
             "params_file": PARAMS_NAME,
             "startup_time": self.startup_time,
             "wall_time": self.wall_time,
@@ -438,6 +449,7 @@ def run_ros_sweep(
     timeout: float = 60.0,
     progress: bool = True,
     startup_timeout: float = STARTUP_TIMEOUT,
+    recording: str = "sim",
 ) -> SweepResult:
     """Run every non-interfering start of the grid through ROS and record one bag each.
 
@@ -449,6 +461,8 @@ def run_ros_sweep(
     """
     if not (math.isfinite(timeout) and timeout > 0.0):
         raise InputError("--timeout", timeout, "must be a positive number of seconds")
+    if recording not in RECORDINGS:
+        raise InputError("--recording", recording, "must be 'sim' or 'node'")
     out = Path(bags)
     check_bags_dir(out)
     starts = sweep_starts(inputs, step)
@@ -467,22 +481,30 @@ def run_ros_sweep(
     first = inputs.replace(x_i=starts.x[0], y_i=starts.y[0])  # a start the sim accepts
     params = out / PARAMS_NAME
     params.write_text(params_yaml(first, mode="lockstep"), encoding="utf-8")
+    own: list[str] = []  # sim_node writes the trial bags itself, named as the recorder's
+    if recording == "sim":
+        own = ["-p", f"record_output:={out.resolve()}", "-p", f"record_bag_name:={BAG_NAME}"]
 
-    result = SweepResult(inputs=inputs, starts=starts, bags=out, domain_id=domain_id)
+    result = SweepResult(
+        inputs=inputs, starts=starts, bags=out, domain_id=domain_id, recording=recording
+    )
     env = _ros_env(domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # this process's participant
     children = _Children(env, logs)
     failure: RosError | None = None
     with _sigterm_as_interrupt():
         try:
-            children.start(
-                "recorder",
-                ["-p", f"output:={out.resolve()}", "-p", "split:=trial",
-                 "-p", f"bag_name:={BAG_NAME}"],
-            )  # fmt: skip
+            if recording == "node":
+                children.start(
+                    "recorder",
+                    ["-p", f"output:={out.resolve()}", "-p", "split:=trial",
+                     "-p", f"bag_name:={BAG_NAME}"],
+                )  # fmt: skip
             for name in ("sim_node", "grasp_controller"):
-                children.start(name, ["--params-file", str(params.resolve())])
-            _drive(result, children, domain_id, timeout, progress, startup_timeout)
+                extra = own if name == "sim_node" else []
+                children.start(name, ["--params-file", str(params.resolve()), *extra])
+            writer = "gripper_sim" if recording == "sim" else "recorder"
+            _drive(result, children, domain_id, timeout, progress, startup_timeout, writer)
             result.status = "complete"
         except KeyboardInterrupt:
             result.status = "interrupted"
@@ -505,7 +527,7 @@ def run_ros_sweep(
 def _finish(result: SweepResult, children: _Children) -> None:
     """Stop the nodes (sim and controller first, then the recorder), list the bags, write
     the manifest."""
-    if children.procs.get("recorder") is not None:
+    if children.procs.get("recorder") is not None or result.recording == "sim":
         time.sleep(SETTLE_S)
     status = children.stop(("sim_node", "grasp_controller"))
     status.update(children.stop(("recorder",)))
@@ -539,6 +561,7 @@ def _drive(
     timeout: float,
     progress: bool,
     startup_timeout: float,
+    writer: str = "recorder",
 ) -> None:
     """The ROS side: a node in a private context, wait for the graph, run the grasps."""
     import rclpy
@@ -559,7 +582,7 @@ def _drive(
     try:
         node.create_timer(0.5, children.check)  # a node that dies ends any wait at once
         t0 = time.monotonic()
-        _wait_for_graph(node, executor, children, startup_timeout)
+        _wait_for_graph(node, executor, children, startup_timeout, writer)
         result.startup_time = time.monotonic() - t0
         with tqdm(
             total=result.starts.n,
@@ -602,7 +625,9 @@ def _drive(
         rclpy.try_shutdown(context=context)
 
 
-def _wait_for_graph(node: Any, executor: Any, children: _Children, timeout: float) -> None:
+def _wait_for_graph(
+    node: Any, executor: Any, children: _Children, timeout: float, writer: str = "recorder"
+) -> None:
     """Until every endpoint of GRAPH and the services exist, then GRAPH_SETTLE_S more (the
     nodes match each other's endpoints about when this node sees them; a message sent to
     a reader not yet matched is lost, and lockstep would wait for it). RosError on timeout
@@ -611,7 +636,10 @@ def _wait_for_graph(node: Any, executor: Any, children: _Children, timeout: floa
     def missing() -> list[str]:
         have = {name for name, _ in node.get_service_names_and_types()}
         out = [s for s in SERVICES if s not in have]
-        for topic, publisher, subscribers in GRAPH:
+        for topic, publisher, wanted in GRAPH:
+            subscribers = [writer if s == "recorder" else s for s in wanted]
+            if publisher in subscribers:  # the sim writes what it publishes itself
+                subscribers.remove(publisher)
             pubs = {i.node_name for i in node.get_publishers_info_by_topic(topic)}
             subs = {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}
             if publisher not in pubs:

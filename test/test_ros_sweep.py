@@ -1,8 +1,9 @@
 """`gripper-sim ros-sweep` then `gripper-sim sgr-from-bags` equals `compute_sgr`.
 
 One sweep on a coarse grid (Delta = 0.05 m at the reference hand: 26 cells, 18 starts clear
-of the hand) runs sim_node (lockstep), grasp_controller and the recorder as real processes
-in a private ROS domain on loopback; the SGR, the counts and every start's row of
+of the hand) runs sim_node (lockstep, writing the trial bags itself) and grasp_controller
+as real processes in a private ROS domain on loopback; every bag holds every tick of its
+grasp and a resolvable Foxglove scene, and the SGR, the counts and every start's row of
 sgr_starts.csv (outcome, reason, time, final pose, contacts) computed from the bags alone
 must equal the grid engine's. Then the one-line refusals (exit status 2) of both commands.
 Every wait has a generous timeout; nothing asserts on wall-clock speed.
@@ -20,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from foxglove_checks import FrameTree, ns_of, read_bag, stamped_frames
 from ros_helpers.graph import domain, node_env
 
 from gripper_sim.params import GraspInputs
@@ -76,7 +78,8 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Sweep]:
 def test_sweep_ran_every_start_and_stopped_the_nodes(sweep: Sweep) -> None:
     m = sweep.manifest
     assert m["status"] == "complete", m["error"]
-    assert m["exit_status"] == {"sim_node": 0, "grasp_controller": 0, "recorder": 0}
+    assert m["exit_status"] == {"sim_node": 0, "grasp_controller": 0}  # sim_node records
+    assert m["recording"] == "sim"
     assert m["n_run"] == m["n_starts"] == 18 and m["n_grid"] == 26
     assert m["grid_step"] == STEP
     assert GraspInputs.from_mapping(m["inputs"]) == GraspInputs()
@@ -114,6 +117,22 @@ def test_sgr_from_bags_equals_compute_sgr(sweep: Sweep) -> None:
     done = _cli("sgr-from-bags", *bags, "--out", str(out), "--json", "--no-plots", env=sweep.env)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)["counts"] == ref.counts
+
+
+def test_every_trial_bag_carries_a_resolvable_scene(sweep: Sweep) -> None:
+    """Per-trial bags from the sweep are complete (every tick of the grasp, in order) and
+    open in Foxglove: each has /tf, its own hand markers and every frame id resolving to
+    palm at its stamp (docs/FOXGLOVE.md)."""
+    for t in sweep.manifest["starts"]:
+        bag = read_bag(sweep.bags / t["bag"])
+        assert len(bag.messages["/hand/markers"]) == 1, t["bag"]
+        start = ns_of(bag.messages["/hand/markers"][0].markers[0].header.stamp)
+        stamps = [ns_of(js.header.stamp) for js in bag.messages["/joint_states"]]
+        want = [start + k * 1_000_000 for k in range(t["steps"] + 1)]
+        assert stamps[: len(want)] == want, f"{t['bag']}: a tick of the grasp is missing"
+        tree = FrameTree(bag.messages["/tf"])
+        unresolved = [f for f in stamped_frames(bag) if tree.chain(f[1], f[2]) is None]
+        assert not unresolved, (t["bag"], unresolved[:3])
 
 
 def _one_line_refusal(done: subprocess.CompletedProcess[str], *words: str) -> str:

@@ -65,6 +65,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="wall-clock limit of one trial through ROS, s (default 60)",
     )
+    parser.add_argument(
+        "--recording",
+        choices=("sim", "node"),
+        default="sim",
+        help="who writes the bags: 'sim' (sim_node itself, record_output: lossless at any "
+        "lockstep rate; default) or 'node' (the recorder node, as `recorder` in a ROS "
+        "graph; it can lose messages when lockstep outruns it)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
@@ -86,7 +94,14 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         raise InputError("--timeout", args.timeout, "must be a positive number of seconds")
     bags = Path(args.bags or f"results/ros_sweep_{datetime.now():%Y%m%d_%H%M%S}")
-    result = run_ros_sweep(inputs, bags, step, timeout=args.timeout, progress=not args.no_progress)
+    result = run_ros_sweep(
+        inputs,
+        bags,
+        step,
+        timeout=args.timeout,
+        progress=not args.no_progress,
+        recording=args.recording,
+    )
     summary = result.summary()
     if args.json:
         emit([json.dumps(summary)])

@@ -49,6 +49,7 @@ STATUS = "diagnostic_msgs/msg/DiagnosticStatus"
 #: Message type of every topic the live view serves.
 TYPES: dict[str, str] = {
     m.JOINT_STATES: JOINT_STATE,
+    m.JOINT_COMMANDS: JOINT_STATE,
     scene.TF_TOPIC: scene.TF_TYPE,
     m.CLOCK: CLOCK,
     m.OBJECT_POSE: POSE,
@@ -116,15 +117,21 @@ def tick_messages(
     full: bool = True,
     bodies: Sequence[int] = (),
     markers_text: str | None = None,
+    joint_states: bool = True,
+    tf: bool = True,
 ) -> list[LiveMessage]:
-    """The messages of one tick stamped `t`: /joint_states and /tf always; with `full`
-    also /clock, /object/pose and /twist, /contact/state, the wrench and point of each
-    body in `bodies`, and /contact/markers (with `markers_text`) and /joint_limits unless
-    `markers_text` is None."""
-    out: list[LiveMessage] = [(m.JOINT_STATES, JOINT_STATE, m.joint_state_cdr(engine, t))]
-    tf = scene.TF_TOPIC, scene.TF_TYPE
-    out.append((*tf, scene.tf_links_cdr(inputs.P, inputs.L_L, engine.q.tolist(), t)))
-    out.append((*tf, scene.tf_object_cdr(engine.pose, t)))
+    """The messages of one tick stamped `t`: /joint_states and /tf (unless switched off);
+    with `full` also /clock, /object/pose and /twist, /contact/state, the wrench and point
+    of each body in `bodies`, and /contact/markers (with `markers_text`) and /joint_limits
+    unless `markers_text` is None. sim_node publishes these bytes and hands the same to
+    its sinks."""
+    out: list[LiveMessage] = []
+    if joint_states:
+        out.append((m.JOINT_STATES, JOINT_STATE, m.joint_state_cdr(engine, t)))
+    if tf:
+        tf_topic = scene.TF_TOPIC, scene.TF_TYPE
+        out.append((*tf_topic, scene.tf_links_cdr(inputs.P, inputs.L_L, engine.q.tolist(), t)))
+        out.append((*tf_topic, scene.tf_object_cdr(engine.pose, t)))
     if not full:
         return out
     out.append((m.CLOCK, CLOCK, m.clock_cdr(t)))

@@ -50,7 +50,7 @@ import sys
 import time
 from collections import deque
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from types import FrameType
@@ -71,20 +71,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rclpy.utilities import try_shutdown
-from rosbags.interfaces import (
-    Connection,
-    Nodetype,
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.interfaces import Nodetype, Qos
 from rosbags.typesys import Stores, get_typestore
 
 from ..errors import InputError
+from .bag_file import BagError, BagExistsError, BagFile, to_bag_qos
 from .scene import TF_TOPIC, TF_TYPE
 from .spin import check_overrides, declare_typed, parameter_error_line, remember_arguments
 from .tf_synth import SOURCE_TOPICS as TF_SOURCES
@@ -200,12 +191,17 @@ class _Topic:
 class _Bag:
     """One open bag."""
 
-    path: Path
-    writer: Writer
+    file: BagFile
     trial: int | None
-    conns: dict[str, Connection] = field(default_factory=dict)
-    counts: dict[str, int] = field(default_factory=dict)
     tf: TfSynthesizer | None = None  # parameter `tf`: /tf from this bag's states
+
+    @property
+    def path(self) -> Path:
+        return self.file.path
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return self.file.counts
 
 
 @dataclass
@@ -235,32 +231,6 @@ class _Held:
     trial: int | None  # from its content
     stamp_ns: int | None  # its sim-time stamp
     received: float  # monotonic
-
-
-def _to_bag_qos(profile: Any) -> Qos:
-    """An rclpy QoSProfile as rosbags' Qos (the enum values are the same in both)."""
-
-    def enum(cls: Any, value: Any, unknown: Any) -> Any:
-        try:
-            return cls(int(value))
-        except (TypeError, ValueError):
-            return unknown
-
-    def dur(d: Any) -> QosTime:
-        ns = int(d.nanoseconds)
-        return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
-
-    return Qos(
-        enum(QosHistory, profile.history, QosHistory.UNKNOWN),
-        int(profile.depth),
-        enum(QosReliability, profile.reliability, QosReliability.UNKNOWN),
-        enum(QosDurability, profile.durability, QosDurability.UNKNOWN),
-        dur(profile.deadline),
-        dur(profile.lifespan),
-        enum(QosLiveliness, profile.liveliness, QosLiveliness.UNKNOWN),
-        dur(profile.liveliness_lease_duration),
-        bool(profile.avoid_ros_namespace_conventions),
-    )
 
 
 def _import_msg(msgtype: str) -> Any:
@@ -487,7 +457,7 @@ class Recorder(Node):
             msg_cls=msg_cls,
             msgdef=msgdef,
             rihs01=rihs01,
-            offered_qos=[_to_bag_qos(i.qos_profile) for i in infos],
+            offered_qos=[to_bag_qos(i.qos_profile) for i in infos],
             recorded=recorded,
             trial_key=TRIAL_KEYS.get(name) if msgtype == STATUS_TYPE else None,
             stamp_at=self._stamp_offset(msgtype) if SIM_TIME_TOPICS.fullmatch(name) else None,
@@ -563,12 +533,9 @@ class Recorder(Node):
             self._held.append(_Held(topic.name, now, data, source_ns, trial, stamp, received))
 
     def _write(self, bag: _Bag, name: str, log_ns: int, data: bytes) -> None:
-        conn = bag.conns.get(name)
-        if conn is None:
-            topic = self._tf_topic if name == TF_TOPIC else self._topics[name]
-            conn = self._add_connection(bag, topic)
-        bag.writer.write(conn, log_ns, data)
-        bag.counts[name] += 1
+        if name not in bag.file.conns:
+            self._add_connection(bag, self._tf_topic if name == TF_TOPIC else self._topics[name])
+        bag.file.write(name, log_ns, data)
         if bag.tf is not None and name in TF_SOURCES:
             for tf_log_ns, tf_data in bag.tf.feed(name, data, log_ns):
                 self._write(bag, TF_TOPIC, tf_log_ns, tf_data)
@@ -757,26 +724,15 @@ class Recorder(Node):
 
     # ------------------------------------------------------------------ bags
     def _open_bag(self, path: Path, trial: int | None) -> _Bag:
-        if path.exists():
-            raise RecorderExitError(EXIT_BAD_INPUT, f"refusing to overwrite existing bag: {path}")
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
-            writer.open()
-        except FileExistsError:
-            raise RecorderExitError(
-                EXIT_BAD_INPUT, f"refusing to overwrite existing bag: {path}"
-            ) from None
-        except Exception as exc:
-            if path.exists() and "exists already" in str(exc):
-                raise RecorderExitError(
-                    EXIT_BAD_INPUT, f"refusing to overwrite existing bag: {path}"
-                ) from None
-            raise RecorderExitError(EXIT_WRITE_ERROR, f"cannot create bag {path}: {exc}") from None
-        writer.set_custom_data("gripper_sim.split", self.split)
+        custom = {"gripper_sim.split": self.split}
         if trial is not None:
-            writer.set_custom_data("gripper_sim.trial_id", str(trial))
-        bag = _Bag(path=path, writer=writer, trial=trial)
+            custom["gripper_sim.trial_id"] = str(trial)
+        try:
+            bag = _Bag(file=BagFile(path, custom), trial=trial)
+        except BagExistsError as exc:
+            raise RecorderExitError(EXIT_BAD_INPUT, str(exc)) from None
+        except BagError as exc:
+            raise RecorderExitError(EXIT_WRITE_ERROR, str(exc)) from None
         if self._tf:
             bag.tf = TfSynthesizer(self._geometry)
         for topic in self._topics.values():
@@ -785,26 +741,19 @@ class Recorder(Node):
         self.get_logger().info(f"recording to {path}")
         return bag
 
-    def _add_connection(self, bag: _Bag, topic: _Topic) -> Connection:
-        conn = bag.writer.add_connection(
-            topic.name,
-            topic.msgtype,
-            msgdef=topic.msgdef,
-            rihs01=topic.rihs01,
-            offered_qos_profiles=topic.offered_qos,
+    def _add_connection(self, bag: _Bag, topic: _Topic) -> None:
+        bag.file.add(
+            topic.name, topic.msgtype, topic.offered_qos, msgdef=topic.msgdef, rihs01=topic.rihs01
         )
-        bag.conns[topic.name] = conn
-        bag.counts[topic.name] = 0
-        return conn
 
     def _close_bag(self, bag: _Bag) -> None:
         try:
-            bag.writer.close()
-        except Exception as exc:
-            self.get_logger().error(f"could not close bag {bag.path}: {exc}")
+            bag.file.close()
+        except BagError as exc:
+            self.get_logger().error(str(exc))
             self.exit_status = self.exit_status or EXIT_WRITE_ERROR
             return
-        total = sum(bag.counts.values())
+        total = bag.file.total
         detail = ", ".join(f"{k}: {v}" for k, v in sorted(bag.counts.items()))
         self.get_logger().info(f"closed {bag.path}: {total} messages ({detail})")
         self._bags_written.append((bag.path, dict(bag.counts)))

@@ -16,7 +16,8 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from typing import Any
+from pathlib import Path
+from typing import Any, Protocol
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
@@ -37,11 +38,12 @@ from visualization_msgs.msg import MarkerArray
 
 from ..core.trial import max_steps
 from ..engine import Engine, pack_params
-from ..errors import InputError
+from ..errors import BagError, InputError
 from ..params import BODY_NAMES, JOINT_NAMES, GraspInputs
 from . import live_messages as live
 from . import messages as m
 from . import scene
+from .bag_file import to_bag_qos
 from .live_view import LiveView
 from .pacing import TickLog, middleware_threads, period_stats, set_priority, sleep_until
 from .ros_params import (
@@ -55,7 +57,8 @@ from .ros_params import (
     inputs_to_values,
     refusal,
 )
-from .spin import declare_executor_parameter, run_nodes
+from .sim_recording import SimRecording, default_bag_name
+from .spin import declare_executor_parameter, declare_typed, run_nodes
 
 __all__ = ["SimNode", "MODES", "NODE_PARAMETERS", "READY", "RUNNING", "ENDED", "main"]
 
@@ -68,9 +71,25 @@ RESYNC_PERIODS = 5
 #: lockstep: a state not answered within this time (wall) is published again, same stamp.
 REPUBLISH_S = 0.5
 STATUS_NAME = "gripper_sim: trial"
-#: _publish_others' answer on a tick that publishes only /joint_states.
-_NOTHING_SHOWN: tuple[Sequence[int], str | None] = ((), None)
 LOOP_NAME = "gripper_sim: real-time loop"
+
+
+class Sink(Protocol):
+    """Where sim_node sends its messages besides the publishers (LiveView, SimRecording)."""
+
+    @property
+    def watched(self) -> bool: ...
+
+    def log(self, topic: str, typename: str, data: bytes, log_ns: int) -> None: ...
+
+
+#: QoS of each topic sim_node writes into its own bags (as offered in the graph).
+RECORDED_QOS = {
+    topic: m.latched_qos(10 if topic in (m.TRIAL_STATUS, m.GRASP_PHASE, m.GRASP_OUTCOME) else 1)
+    if topic in live.LATCHED_TOPICS
+    else m.DATA_QOS
+    for topic in live.TYPES
+}
 
 
 def _float_range(low: float, high: float) -> list[FloatingPointRange]:
@@ -172,6 +191,33 @@ NODE_PARAMETERS: tuple[tuple[str, Any, ParameterDescriptor], ...] = (
             read_only=True,
         ),
     ),
+    (
+        "record_output",
+        "",
+        ParameterDescriptor(
+            description="write bags in this process into this directory ('': off): every "
+            "message the simulator publishes or receives, lossless at any lockstep rate "
+            "(docs/ROS.md, 'Recording in sim_node'); read at start-up",
+            read_only=True,
+        ),
+    ),
+    (
+        "record_split",
+        "trial",
+        ParameterDescriptor(
+            description="record_output: 'trial' (one bag per trial, <name>_trial<NNNN>) or "
+            "'session' (one bag)",
+            read_only=True,
+        ),
+    ),
+    (
+        "record_bag_name",
+        "",
+        ParameterDescriptor(
+            description="record_output: bag name ('': grasp_YYYYmmdd_HHMMSS at start-up)",
+            read_only=True,
+        ),
+    ),
 )
 
 
@@ -183,7 +229,7 @@ class SimNode(Node):
         declare_grasp_parameters(self)
         declare_executor_parameter(self)
         for name, default, descriptor in NODE_PARAMETERS:  # rclpy writes into descriptors
-            self.declare_parameter(name, default, copy.deepcopy(descriptor))
+            declare_typed(self, name, default, copy.deepcopy(descriptor))
         self._inputs = grasp_inputs(self)  # the parameters' values (InputError: exit 2)
         mode = self._param("mode")
         if mode not in MODES:
@@ -249,11 +295,35 @@ class SimNode(Node):
             DiagnosticStatus, m.TRIAL_STATUS, m.latched_qos(10)
         )
         self._diag_pub = self.create_publisher(DiagnosticArray, m.DIAGNOSTICS, 10)
+        #: Per-tick topics (those of live.tick_messages but /joint_states and /tf).
+        self._tick_pubs: dict[str, Any] = {
+            m.CLOCK: self._clock_pub,
+            m.OBJECT_POSE: self._pose_pub,
+            m.OBJECT_TWIST: self._twist_pub,
+            m.CONTACT_STATE: self._contact_pub,
+            scene.CONTACT_MARKERS: self._contact_markers_pub,
+            m.JOINT_LIMITS: self._limits_pub,
+        }
+        for body, wrench_pub, point_pub in zip(
+            BODY_NAMES, self._wrench_pubs, self._point_pubs, strict=True
+        ):
+            self._tick_pubs[m.contact_wrench_topic(body)] = wrench_pub
+            self._tick_pubs[m.contact_point_topic(body)] = point_pub
         self.create_subscription(JointState, m.JOINT_COMMANDS, self._on_command, qos, raw=True)
         self._phase_text = "no grasp_controller"
         self.create_subscription(DiagnosticStatus, m.GRASP_PHASE, self._on_phase, m.latched_qos(10))
-        self._live: LiveView | None = self._open_live_view()
-        if self._live is not None:
+        self._live: LiveView | None = None
+        self._recording: SimRecording | None = None
+        self._sinks: list[Sink] = []
+        self._recording = self._open_recording()
+        try:
+            self._live = self._open_live_view()
+        except BaseException:
+            self._close_sinks()
+            raise
+        #: Where the messages go besides the publishers: the live view, the own bags.
+        self._sinks = [s for s in (self._live, self._recording) if s is not None]
+        if self._sinks:
             self.create_subscription(
                 DiagnosticStatus, m.GRASP_OUTCOME, self._on_outcome, m.latched_qos(10), raw=True
             )
@@ -272,7 +342,7 @@ class SimNode(Node):
             try:
                 self._new_trial(self._inputs)
             except BaseException:
-                self._close_live_view()
+                self._close_sinks()
                 raise
         self._stopping = threading.Event()
         self._wake = threading.Event()
@@ -388,14 +458,14 @@ class SimNode(Node):
         self._ticks_since_full = self._publish_every  # the first state in full
         trial_id = UInt32(data=self._trial_id)
         self._trial_pub.publish(trial_id)
-        if self._live is not None:
-            self._live_log(m.TRIAL_ID, serialize_message(trial_id))
+        if self._sinks:
+            self._sink_log(m.TRIAL_ID, serialize_message(trial_id), self._trial_start_ns)
         self._publish_status()
         t0 = m.split_ns(self._trial_start_ns)
         self._marker_pub.publish(scene.hand_markers_cdr(inputs, t0))  # latched: the scene
-        if self._live is not None:
+        if self._sinks:
             for topic, _, data in live.trial_messages(inputs, t0):
-                self._live_log(topic, data, self._trial_start_ns)
+                self._sink_log(topic, data, self._trial_start_ns)
         if self._mode == "lockstep":
             self._clock_ns = self._trial_start_ns
             self._publish_state()
@@ -431,64 +501,65 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ publishing
     def _publish_state(self) -> None:
-        """Publish the engine state stamped with the current clock (lock held)."""
+        """Publish the engine state stamped with the current clock, and hand the same
+        bytes (and /tf) to the sinks (lock held)."""
         engine = self._engine
         t = m.split_ns(self._clock_ns)
-        self._joints_pub.publish(m.joint_state_cdr(engine, t))  # first: the controller waits
+        joints = m.joint_state_cdr(engine, t)
+        self._joints_pub.publish(joints)  # first: the controller waits for it
         self._published_ns = self._clock_ns
         self._published_wall = time.monotonic()
         self._ticks_since_full += 1
         full = self._ticks_since_full >= self._publish_every or self._status_due
-        shown = _NOTHING_SHOWN
+        sinks = [sink for sink in self._sinks if sink.watched] if self._sinks else []
+        others: list[live.LiveMessage] = []
         if full:
-            shown = self._publish_others(t)
             self._ticks_since_full = 0
-        if self._live is not None:
-            self._live_tick(t, full, *shown)
+            bodies, text = self._due_now()
+            others = live.tick_messages(
+                engine,
+                self._trial_inputs,
+                t,
+                bodies=bodies,
+                markers_text=text,
+                joint_states=False,
+                tf=bool(sinks),
+            )
+            publishers = self._tick_pubs
+            for topic, _, data in others:
+                publisher = publishers.get(topic)
+                if publisher is not None:  # /tf: for the sinks only
+                    publisher.publish(data)
+        elif sinks:
+            others = live.tick_messages(
+                engine, self._trial_inputs, t, full=False, joint_states=False
+            )
+        if sinks:
+            ns = self._clock_ns
+            for sink in sinks:
+                sink.log(m.JOINT_STATES, live.JOINT_STATE, joints, ns)
+                for topic, typename, data in others:
+                    sink.log(topic, typename, data, ns)
         if self._status_due:
             self._publish_status()
 
-    def _publish_others(self, t: m.Stamp) -> tuple[Sequence[int], str | None]:
-        """Everything but /joint_states: clock, object, contacts, markers (lock held).
-        Returns the contact bodies published and the marker text if markers went out."""
-        engine = self._engine
-        self._clock_pub.publish(m.clock_cdr(t))
-        pose, twist = m.object_cdr(engine, t)
-        self._pose_pub.publish(pose)
-        self._twist_pub.publish(twist)
-        mask = engine.contact
-        self._contact_pub.publish(m.contact_state_cdr(mask))
+    def _due_now(self) -> tuple[list[int], str | None]:
+        """This tick's contact bodies (`contact_topics`) and marker text (None when the
+        markers are not due) (lock held)."""
+        mask = self._engine.contact
         bodies: list[int] = []
         if self._contact_topics != "none":
             shown = mask | self._last_mask if self._contact_topics == "touching" else 0b11111
             bodies = [b for b in range(len(BODY_NAMES)) if shown >> b & 1]
-            for b, wrench, point in m.contact_cdr(engine, t, bodies):
-                self._wrench_pubs[b].publish(wrench)
-                self._point_pubs[b].publish(point)
         self._last_mask = mask
         period = self._marker_period_ns
         wall = time.monotonic_ns()
         text = None
         if period and self._clock_ns >= self._next_marker_ns and wall >= self._next_marker_wall:
             text = live.contact_text(self._phase_text, mask)
-            self._contact_markers_pub.publish(self._contact_markers(engine, t, text))
-            self._limits_pub.publish(m.joint_limits_cdr(self._trial_inputs, t))
             self._next_marker_ns = self._clock_ns + period  # sim time, and at most as
             self._next_marker_wall = wall + period  # often in wall time (lockstep)
         return bodies, text
-
-    def _contact_markers(self, engine: Engine, t: m.Stamp, text: str) -> bytes:
-        """/contact/markers: force arrows and `text` (the drive phase + CONTACT)."""
-        mask = engine.contact
-        return scene.contact_markers_cdr(
-            self._trial_inputs,
-            t,
-            mask,
-            engine.contact_forces.tolist(),
-            engine.contact_points.tolist(),
-            engine.contact_normals.tolist(),
-            text,
-        )
 
     def _on_phase(self, msg: DiagnosticStatus) -> None:
         """The controller's drive phases, shown in /contact/markers (and the live view)."""
@@ -496,8 +567,8 @@ class SimNode(Node):
         f1, f2 = values.get("finger_1", "?"), values.get("finger_2", "?")
         with self._lock:
             self._phase_text = live.phase_text(f1, f2)
-            if self._live is not None:
-                self._live_log(m.GRASP_PHASE, serialize_message(msg))
+            if self._sinks:
+                self._sink_log(m.GRASP_PHASE, serialize_message(msg))
 
     # ------------------------------------------------------------------ live view
     def _open_live_view(self) -> LiveView | None:
@@ -516,37 +587,47 @@ class SimNode(Node):
         )
         return view
 
-    def _close_live_view(self) -> None:
+    def _open_recording(self) -> SimRecording | None:
+        """The in-process bags of `record_output` (None when ''); InputError (exit 2) for a
+        bad split or name, or a bag that exists already."""
+        output = str(self._param("record_output"))
+        if not output:
+            return None
+        name = str(self._param("record_bag_name")) or default_bag_name()
+        qos = {topic: to_bag_qos(q) for topic, q in RECORDED_QOS.items()}
+        recording = SimRecording(Path(output), name, str(self._param("record_split")), qos)
+        self.get_logger().info(
+            f"recording in-process to {output}/{name}"
+            + ("_trial<NNNN>" if recording.split == "trial" else "")
+        )
+        return recording
+
+    def _close_sinks(self) -> None:
+        """Stop the live view and close the own bags (metadata.yaml written)."""
         if self._live is not None:
             self._live.close()
             self._live = None
+        if self._recording is not None:
+            recording, self._recording = self._recording, None
+            try:
+                for path, counts in recording.close():
+                    self.get_logger().info(f"closed {path}: {sum(counts.values())} messages")
+            except BagError as exc:
+                self.get_logger().error(str(exc))
+        self._sinks = []
 
-    def _live_log(self, topic: str, data: bytes, log_ns: int | None = None) -> None:
-        """One message to the live view, logged at sim time `log_ns` (default: the last
+    def _sink_log(self, topic: str, data: bytes, log_ns: int | None = None) -> None:
+        """One message to every sink, logged at sim time `log_ns` (default: the last
         published stamp)."""
-        assert self._live is not None
         ns = max(self._published_ns, self._clock_ns) if log_ns is None else log_ns
-        self._live.log(topic, live.TYPES[topic], data, max(ns, 0))
-
-    def _live_tick(self, t: m.Stamp, full: bool, bodies: Sequence[int], text: str | None) -> None:
-        """The tick's messages and /tf to the live view (lock held); nothing while no
-        client subscribes (the channels are advertised from the start)."""
-        view = self._live
-        assert view is not None
-        if not view.watched:
-            return
-        ns = self._clock_ns
-        engine = self._engine
-        for topic, typename, data in live.tick_messages(
-            engine, self._trial_inputs, t, full=full, bodies=bodies, markers_text=text
-        ):
-            view.log(topic, typename, data, ns)
+        for sink in self._sinks:
+            sink.log(topic, live.TYPES[topic], data, max(ns, 0))
 
     def _on_outcome(self, data: bytes) -> None:
-        """The controller's /grasp/outcome, to the live view."""
+        """The controller's /grasp/outcome, to the sinks."""
         with self._lock:
-            if self._live is not None:  # None once closed
-                self._live_log(m.GRASP_OUTCOME, data)
+            if self._sinks:  # empty once closed
+                self._sink_log(m.GRASP_OUTCOME, data)
 
     def _publish_status(self) -> None:
         self._status_due = False
@@ -574,8 +655,8 @@ class SimNode(Node):
         values.update(inputs_to_values(self._trial_inputs))
         status = m.status(STATUS_NAME, self._state, values)
         self._status_pub.publish(status)
-        if self._live is not None:
-            self._live_log(m.TRIAL_STATUS, serialize_message(status))
+        if self._sinks:
+            self._sink_log(m.TRIAL_STATUS, serialize_message(status))
 
     def _diagnostics_timer(self) -> None:
         """/diagnostics at 1 Hz; while the real-time loop ticks, it publishes them itself
@@ -618,6 +699,8 @@ class SimNode(Node):
         if cmd is None:
             return
         with self._lock:
+            if self._sinks:
+                self._sink_log(m.JOINT_COMMANDS, data, ns)
             self._cmd, self._cmd_ns, self._cmd_used = cmd, ns, False
             if self._mode == "lockstep":
                 self._lockstep_try()
@@ -823,7 +906,7 @@ class SimNode(Node):
         self._wake.set()
         self._loop.join(timeout=2.0)
         with self._lock:
-            self._close_live_view()
+            self._close_sinks()
         path = str(self._param("timing_log"))
         if path:
             with self._lock:
