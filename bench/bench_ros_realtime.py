@@ -15,6 +15,7 @@ warm-up grasp to the end) count. Also printed: ticks/s achieved, CPU use of each
 the recorder's message count and the 1-minute load average (the machine may be shared).
 
 Usage: .venv/bin/python bench/bench_ros_realtime.py [--duration 60] [--no-recorder]
+       [--record-in-process]
        [--executor events|single] [--contacts touching|all|none] [--priority 0..99]
 Targets: p99 <= 1.2 ms, late ticks <= 0.1 %.
 """
@@ -42,6 +43,12 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--duration", type=float, default=60.0, help="s of grasping (default 60)")
     p.add_argument("--no-recorder", action="store_true")
+    p.add_argument(
+        "--record-in-process",
+        action="store_true",
+        help="sim_node writes the bag itself (record_output, one session bag) instead of "
+        "the recorder node",
+    )
     p.add_argument("--executor", choices=("events", "single"), default="events")
     p.add_argument("--contacts", choices=("touching", "all", "none"), default="touching")
     p.add_argument("--priority", type=int, default=50, help="sim_node realtime_priority")
@@ -64,11 +71,14 @@ def main() -> int:
         f"timing_log:={ticks_file}",
         f"realtime_priority:={args.priority}",
     ]
+    if args.record_in_process:
+        sim_params += [f"record_output:={work / 'own'}", "record_bag_name:=realtime"]
+        sim_params.append("record_split:=session")
     procs = {"sim": node("sim_node", sim_params, work / "sim.log")}
     procs["controller"] = node(
         "grasp_controller", [f"executor:={args.executor}"], work / "controller.log"
     )
-    recording = recorder_available() and not args.no_recorder
+    recording = recorder_available() and not args.no_recorder and not args.record_in_process
     if recording:
         procs["recorder"] = node(
             "recorder", [f"output:={work / 'bags'}", "bag_name:=realtime"], work / "rec.log"
@@ -106,6 +116,7 @@ def main() -> int:
     print(
         f"realtime, 1 kHz nominal, executor {args.executor}, contact_topics {args.contacts}, "
         f"realtime_priority {args.priority}, recorder {'on' if recording else 'off'}, "
+        f"in-process recording {'on' if args.record_in_process else 'off'}, "
         f"{span_s:.1f} s window"
     )
     print("  tick period = wall time between consecutive tick starts of the real-time thread;")
@@ -131,6 +142,11 @@ def main() -> int:
             f"  recorder: {sum(counts.values())} messages in {len(counts)} topics "
             f"({counts.get('/joint_states', 0)} /joint_states)"
         )
+    if args.record_in_process:
+        from gripper_sim.bagtools import bag_topic_counts
+
+        counts = bag_topic_counts(work / "own" / "realtime")
+        print(f"  sim_node's own bag: {sum(counts.values())} messages in {len(counts)} topics")
     print(f"  load average (1 min) at the end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     ok = stats["p99_ms"] <= 1.2 and stats["late_fraction"] <= 0.001
     print(f"  targets (p99 <= 1.2 ms, late <= 0.1 %): {'met' if ok else 'NOT met'}")
