@@ -127,7 +127,7 @@ def test_every_trial_bag_carries_a_resolvable_scene(sweep: Sweep) -> None:
         bag = read_bag(sweep.bags / t["bag"])
         assert len(bag.messages["/hand/markers"]) == 1, t["bag"]
         start = ns_of(bag.messages["/hand/markers"][0].markers[0].header.stamp)
-        stamps = [ns_of(js.header.stamp) for js in bag.messages["/joint_states"]]
+        stamps = sorted({ns_of(js.header.stamp) for js in bag.messages["/joint_states"]})
         want = [start + k * 1_000_000 for k in range(t["steps"] + 1)]
         assert stamps[: len(want)] == want, f"{t['bag']}: a tick of the grasp is missing"
         tree = FrameTree(bag.messages["/tf"])

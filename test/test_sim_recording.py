@@ -13,6 +13,7 @@ import signal
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -129,7 +130,16 @@ def test_every_tick_of_each_grasp_is_in_its_bag(recorded: Recorded) -> None:
             if s.message == "ready"
         ][:1]
         start_ns = int(ready["trial_start_ns"])
-        states = [js for js in bag.messages["/joint_states"] if ns_of(js.header.stamp) >= start_ns]
+        by_stamp: dict[int, Any] = {}
+        for js in bag.messages["/joint_states"]:  # a state lockstep republished: identical
+            ns = ns_of(js.header.stamp)
+            first = by_stamp.setdefault(ns, js)
+            same = (list(first.position), list(first.effort)) == (
+                list(js.position),
+                list(js.effort),
+            )
+            assert same, f"two different states stamped {ns}"
+        states = [js for ns, js in sorted(by_stamp.items()) if ns >= start_ns]
         stamps = [ns_of(js.header.stamp) for js in states]
         n = expected.steps
         assert stamps[: n + 1] == [start_ns + k * 1_000_000 for k in range(n + 1)]
