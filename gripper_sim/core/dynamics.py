@@ -390,6 +390,31 @@ def geometric_velocity(
     )
 
 
+@jit_inline
+def _jammed(
+    prm: FloatArray,
+    st: FloatArray,
+    seg: FloatArray,
+    ct: FloatArray,
+    members: IntArray,
+    n: int,
+    qd: FloatArray,
+    joint_of: IntArray,
+    fn: FloatArray,
+    ft: FloatArray,
+    fs: FloatArray,
+) -> tuple[int, float, float, float, int, int]:
+    """`_pair`'s answer when the pair cannot move the disk: every pushing drive stalls."""
+    return (
+        ROUTINE_JAM,
+        0.0,
+        0.0,
+        0.0,
+        _jam(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs),
+        -1,
+    )
+
+
 @jit
 def _pair(
     prm: FloatArray,
@@ -424,24 +449,10 @@ def _pair(
         return ROUTINE_HELD, 0.0, 0.0, 0.0, 0, -1
     rigid = omi == omj and mot[i, MOT_OX] == mot[j, MOT_OX] and mot[i, MOT_OY] == mot[j, MOT_OY]
     if not rigid and pair_in_equilibrium(prm, seg, ct, i, j, joint_of):
-        return (
-            ROUTINE_JAM,
-            0.0,
-            0.0,
-            0.0,
-            _jam(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs),
-            -1,
-        )
+        return _jammed(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs)
     ok, vx, vy = geometric_velocity(mot, ct, i, j, x, y)
     if not ok:  # parallel faces (configuration 3): no slip possible
-        return (
-            ROUTINE_JAM,
-            0.0,
-            0.0,
-            0.0,
-            _jam(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs),
-            -1,
-        )
+        return _jammed(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs)
     # bodies other than the pair must not be pushed into the disk by this motion
     for k in range(n):
         b = members[k]
@@ -449,14 +460,7 @@ def _pair(
             continue
         vbx, vby = body_velocity(mot, b, x, y)
         if ct[b, CT_NX] * (vx - vbx) + ct[b, CT_NY] * (vy - vby) < -SEPARATION_SPEED:
-            return (
-                ROUTINE_JAM,
-                0.0,
-                0.0,
-                0.0,
-                _jam(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs),
-                -1,
-            )
+            return _jammed(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs)
     st[S_VX] = vx
     st[S_VY] = vy
     st[S_W] = omi if rigid else 0.0  # slip at both links: no rotation (section 2.3.2)
@@ -464,14 +468,7 @@ def _pair(
     ajn, _, vtj, _ = _constraint_accel(mot, ct, j, x, y, vx, vy)
     ok, ax, ay = _solve2(ct[i, CT_NX], ct[i, CT_NY], ct[j, CT_NX], ct[j, CT_NY], ain, ajn)
     if not ok:
-        return (
-            ROUTINE_JAM,
-            0.0,
-            0.0,
-            0.0,
-            _jam(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs),
-            -1,
-        )
+        return _jammed(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs)
     # the geometric velocity can turn within a step: the sliding friction opposes the
     # velocity at mid-step (midpoint rule), so it never pushes the disk along
     half = 0.5 * prm[P_DT]
@@ -480,9 +477,7 @@ def _pair(
     )
     fs[0] = fx
     fs[1] = fy
-    fs[2] = 0.0
-    if rigid:
-        fs[2] = 0.0  # carried without spinning relative to the finger
+    fs[2] = 0.0  # slipping (no spin) or carried without spinning relative to the finger
     mu_d = prm[P_MULD]
     ci = 0.0
     cj = 0.0
@@ -506,14 +501,7 @@ def _pair(
         m * ay - fy,
     )
     if not ok:
-        return (
-            ROUTINE_JAM,
-            0.0,
-            0.0,
-            0.0,
-            _jam(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs),
-            -1,
-        )
+        return _jammed(prm, st, seg, ct, members, n, qd, joint_of, fn, ft, fs)
     if f_i < 0.0 or f_j < 0.0:
         # one contact lets go: accept that only if the disk's own motion then really
         # leaves the released body (its normal acceleration exceeds the body's)
