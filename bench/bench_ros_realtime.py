@@ -15,7 +15,7 @@ warm-up grasp to the end) count. Also printed: ticks/s achieved, CPU use of each
 the recorder's message count and the 1-minute load average (the machine may be shared).
 
 Usage: .venv/bin/python bench/bench_ros_realtime.py [--duration 60] [--no-recorder]
-       [--record-in-process]
+       [--record-in-process] [--in-process]
        [--executor events|single] [--contacts touching|all|none] [--priority 0..99]
 Targets: p99 <= 1.2 ms, late ticks <= 0.1 %.
 """
@@ -43,6 +43,7 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--duration", type=float, default=60.0, help="s of grasping (default 60)")
     p.add_argument("--no-recorder", action="store_true")
+    p.add_argument("--in-process", action="store_true", help="controller inside sim_node")
     p.add_argument(
         "--record-in-process",
         action="store_true",
@@ -74,10 +75,13 @@ def main() -> int:
     if args.record_in_process:
         sim_params += [f"record_output:={work / 'own'}", "record_bag_name:=realtime"]
         sim_params.append("record_split:=session")
+    if args.in_process:
+        sim_params.append("with_controller:=true")
     procs = {"sim": node("sim_node", sim_params, work / "sim.log")}
-    procs["controller"] = node(
-        "grasp_controller", [f"executor:={args.executor}"], work / "controller.log"
-    )
+    if not args.in_process:
+        procs["controller"] = node(
+            "grasp_controller", [f"executor:={args.executor}"], work / "controller.log"
+        )
     recording = recorder_available() and not args.no_recorder and not args.record_in_process
     if recording:
         procs["recorder"] = node(
@@ -117,6 +121,7 @@ def main() -> int:
         f"realtime, 1 kHz nominal, executor {args.executor}, contact_topics {args.contacts}, "
         f"realtime_priority {args.priority}, recorder {'on' if recording else 'off'}, "
         f"in-process recording {'on' if args.record_in_process else 'off'}, "
+        f"controller {'in the sim process' if args.in_process else 'separate'}, "
         f"{span_s:.1f} s window"
     )
     print("  tick period = wall time between consecutive tick starts of the real-time thread;")
