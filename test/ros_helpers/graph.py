@@ -78,7 +78,7 @@ class NodeProcs:
     ) -> subprocess.Popen[bytes]:
         """`python -m gripper_sim.nodes.<module> --ros-args --params-file ... -p ...`.
 
-        (rcl ignores a `-p` override whose type differs from the params file's value.)"""
+        (A `-p` override that rcl would drop for its type ends the node, exit status 2.)"""
         argv = [sys.executable, "-m", f"gripper_sim.nodes.{module}", "--ros-args"]
         if params_file:
             argv += ["--params-file", str(PARAMS)]
