@@ -164,11 +164,12 @@ def trial_messages(inputs: GraspInputs, t: m.Stamp) -> list[LiveMessage]:
 
 
 def open_live_view(host: str, port: int, *, name: str = "gripper_sim") -> LiveView:
-    """A LiveView with the simulator's latched topics, every TICK_TOPICS channel
-    advertised at once."""
+    """A LiveView with the simulator's latched topics, every TICK_TOPICS and
+    LATCHED_TOPICS channel advertised at once (a client that subscribes on connecting
+    then gets their first message, e.g. the outcome, as it is sent)."""
     view = LiveView(host, port, latched=LATCHED_TOPICS, name=name)
     try:
-        for topic in TICK_TOPICS:
+        for topic in (*TICK_TOPICS, *LATCHED_TOPICS):
             view.channel(topic, TYPES[topic])
     except BaseException:
         view.close()

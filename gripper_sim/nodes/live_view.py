@@ -23,6 +23,7 @@ from __future__ import annotations
 import ipaddress
 import queue
 import threading
+import time
 from collections.abc import Iterable
 from functools import lru_cache
 from typing import Any
@@ -39,6 +40,8 @@ MESSAGE_ENCODING = "cdr"
 SCHEMA_ENCODING = "ros2msg"
 #: WebSocket subprotocol the server speaks (foxglove.websocket.v1 is refused).
 SUBPROTOCOL = "foxglove.sdk.v1"
+#: A latched message is re-sent this long after the subscription (see _resend_loop).
+RESEND_DELAY_S = 0.05
 _LOOPBACK_NAMES = ("localhost",)
 
 
@@ -203,6 +206,9 @@ class LiveView:
     def _resend_loop(self) -> None:
         by_id = {}
         while (channel_id := self._resend.get()) is not None:
+            # the server calls on_subscribe before the subscription takes effect for
+            # log(): a message sent at once can miss the new subscriber
+            time.sleep(RESEND_DELAY_S)
             if channel_id not in by_id:
                 by_id = {c.id(): c for c in list(self._channels.values())}
             data = self._last.get(channel_id)
