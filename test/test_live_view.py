@@ -12,6 +12,7 @@ no assertion depends on how fast the machine is.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import signal
 import socket
@@ -126,7 +127,9 @@ class FoxgloveClient:
 
     def close(self) -> None:
         if self._loop is not None and self._stop is not None and not self.closed.is_set():
-            self._loop.call_soon_threadsafe(self._stop.set)
+            # the loop may have ended meanwhile (the server closed the connection first)
+            with contextlib.suppress(RuntimeError):
+                self._loop.call_soon_threadsafe(self._stop.set)
         self._thread.join(timeout=10.0)
 
 
