@@ -33,6 +33,7 @@ from foxglove import Channel, Context, Schema
 from foxglove.websocket import ChannelView, Client, ServerListener, WebSocketServer
 
 from ..errors import InputError
+from .bag_file import definition
 
 __all__ = ["LiveView", "message_definition", "check_host", "check_port"]
 
@@ -49,10 +50,8 @@ _LOOPBACK_NAMES = ("localhost",)
 def message_definition(typename: str) -> str:
     """Full ros2msg definition of `typename` (e.g. sensor_msgs/msg/JointState) with its
     dependencies, as rosbags generates it for bags (InputError if the type is unknown)."""
-    from rosbags.typesys import Stores, get_typestore
-
     try:
-        return str(get_typestore(Stores.ROS2_JAZZY).generate_msgdef(typename, ros_version=2)[0])
+        return definition(typename)[0]
     except Exception as exc:  # rosbags raises its own TypesysError (and KeyError)
         raise InputError(
             "typename", typename, f"is not a ROS 2 Jazzy message type ({exc})"

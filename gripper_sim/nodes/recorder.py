@@ -72,10 +72,9 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rclpy.utilities import try_shutdown
 from rosbags.interfaces import Nodetype, Qos
-from rosbags.typesys import Stores, get_typestore
 
 from ..errors import InputError
-from .bag_file import BagError, BagExistsError, BagFile, to_bag_qos
+from .bag_file import BagError, BagExistsError, BagFile, definition, to_bag_qos, typestore
 from .scene import TF_TOPIC, TF_TYPE
 from .spin import check_overrides, declare_typed, parameter_error_line, remember_arguments
 from .tf_synth import SOURCE_TOPICS as TF_SOURCES
@@ -296,7 +295,7 @@ class Recorder(Node):
         self.exit_status = EXIT_OK
         self.stop_requested = False
 
-        self._typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._typestore = typestore()
         self._topics: dict[str, _Topic] = {}
         self._skipped: set[str] = set()  # topics that cannot be recorded (warned once)
         self._bags_written: list[tuple[Path, dict[str, int]]] = []
@@ -316,8 +315,8 @@ class Recorder(Node):
             name=TF_TOPIC,
             msgtype=TF_TYPE,
             msg_cls=None,
-            msgdef=self._typestore.generate_msgdef(TF_TYPE, ros_version=2)[0],
-            rihs01=self._typestore.hash_rihs01(TF_TYPE),
+            msgdef=definition(TF_TYPE)[0],
+            rihs01=definition(TF_TYPE)[1],
             offered_qos=[],
             recorded=True,
         )
@@ -426,8 +425,7 @@ class Recorder(Node):
             log.warning(f"not recording {name}: cannot import {msgtype} ({exc})")
             self._skipped.add(name)
             return
-        msgdef, _ = self._typestore.generate_msgdef(msgtype, ros_version=2)
-        rihs01 = self._typestore.hash_rihs01(msgtype)
+        msgdef, rihs01 = definition(msgtype)
         for info in infos:
             offered = str(info.topic_type_hash)
             if offered.startswith("RIHS01_") and offered != rihs01 and set(offered[7:]) != {"0"}:

@@ -13,24 +13,14 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from rosbags.typesys import Stores, get_typestore
-
 from . import messages as m
 from . import scene
+from .bag_file import typestore
 
 __all__ = ["TfSynthesizer", "SOURCE_TOPICS", "PENDING_MAX"]
 
 SOURCE_TOPICS = frozenset({m.JOINT_STATES, m.OBJECT_POSE, m.TRIAL_STATUS})
 PENDING_MAX = 100_000
-
-_STORE: Any = None
-
-
-def _store() -> Any:
-    global _STORE
-    if _STORE is None:
-        _STORE = get_typestore(Stores.ROS2_JAZZY)
-    return _STORE
 
 
 class TfSynthesizer:
@@ -81,7 +71,7 @@ def _joint_state(data: bytes) -> tuple[tuple[int, int], list[float]]:
     if parsed is not None:
         (sec, nanosec), position = parsed[0], parsed[1]
         return (int(sec), int(nanosec)), [float(v) for v in position]
-    msg = _store().deserialize_cdr(data, "sensor_msgs/msg/JointState")
+    msg = typestore().deserialize_cdr(data, "sensor_msgs/msg/JointState")
     stamp = msg.header.stamp
     return (stamp.sec, stamp.nanosec), [float(v) for v in msg.position[:4]]
 
@@ -91,7 +81,7 @@ def _object_pose(data: bytes) -> tuple[tuple[int, int], tuple[float, float, floa
     if parsed is not None:
         (sec, nanosec), (x, y, _, _, _, qz, qw) = parsed[0], parsed[1]
         return (int(sec), int(nanosec)), (float(x), float(y), 2.0 * math.atan2(qz, qw))
-    msg = _store().deserialize_cdr(data, "geometry_msgs/msg/PoseStamped")
+    msg = typestore().deserialize_cdr(data, "geometry_msgs/msg/PoseStamped")
     p, o = msg.pose.position, msg.pose.orientation
     stamp = msg.header.stamp
     return (stamp.sec, stamp.nanosec), (p.x, p.y, 2.0 * math.atan2(o.z, o.w))
@@ -99,7 +89,7 @@ def _object_pose(data: bytes) -> tuple[tuple[int, int], tuple[float, float, floa
 
 def _geometry(data: bytes) -> tuple[float, float] | None:
     """(P, L_L) from a sim /trial/status, or None for another DiagnosticStatus."""
-    msg = _store().deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticStatus")
+    msg = typestore().deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticStatus")
     values = {kv.key: kv.value for kv in msg.values}
     try:
         return float(values["input.P"]), float(values["input.L_L"])
