@@ -292,6 +292,7 @@ def test_cli_live_serves_a_trial(clients: list[FoxgloveClient]) -> None:
         ("--host", "192.0.2.1", "--host"),
         ("--real-time-factor", "0", "--real-time-factor"),
         ("--marker-rate", "-1", "--marker-rate"),
+        ("--out", "results/x", "--out"),  # simulate's output flag: live writes nothing
     ],
 )
 def test_cli_bad_input_is_one_line(flag: str, value: str, field: str) -> None:

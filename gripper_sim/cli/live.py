@@ -36,7 +36,6 @@ HELP = "Run grasps in real time and serve them live to Foxglove (WebSocket on lo
 
 __all__ = ["NAME", "HELP", "add_arguments", "run", "LiveTrial", "serve_trial"]
 
-_UNUSED = ("out", "no_plots")  # simulate's output flags: nothing is written
 #: Behind by more than this many periods, the pacing stops catching up (as sim_node).
 _RESYNC_PERIODS = 5
 #: Wall seconds between two trials (the last state stays on screen).
@@ -45,15 +44,11 @@ _TRIAL_GAP_S = 1.0
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags of `gripper-sim live`: simulate's inputs plus the server and pacing."""
-    _simulate.add_arguments(parser)
+    _simulate.add_input_arguments(parser)
     parser.epilog = (
         "Inputs: the reference (Table 2) < --config < flags, as for `simulate`. Open the "
         "printed ws:// URL in Foxglove: Open connection -> Foxglove WebSocket."
     )
-    for action in parser._actions:
-        if action.dest in _UNUSED:
-            action.help = argparse.SUPPRESS
-    parser.set_defaults(out=None, no_plots=None)
     live = parser.add_argument_group("live view")
     live.add_argument("--host", default="127.0.0.1", help="loopback address (127.0.0.1)")
     live.add_argument(
@@ -240,6 +235,7 @@ def run(args: argparse.Namespace) -> int:
     from ..engine import check_start
     from ..nodes.live_messages import open_live_view
 
+    _simulate.refuse_output_flags(args, "live", "it writes nothing; --json prints the results")
     inputs = _simulate.build_inputs(args)
     check_start(inputs)
     _check(args)

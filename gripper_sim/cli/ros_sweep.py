@@ -31,20 +31,14 @@ HELP = "Run the SGR grid through the ROS 2 nodes (lockstep) and record one bag p
 
 __all__ = ["NAME", "HELP", "add_arguments", "run"]
 
-_UNUSED = ("out", "no_plots")  # simulate's output flags: ros-sweep writes into --bags
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    _simulate.add_arguments(parser)
+    _simulate.add_input_arguments(parser)
     parser.description = HELP + " --x/--y are ignored: every cell centre is a start."
     parser.epilog = (
         "Inputs: the reference (Table 2) < --config < flags, as for `simulate`. Writes into "
         "--bags: one bag per trial (sweep_trialNNNN), params.yaml, logs/ and manifest.json."
     )
-    for action in parser._actions:
-        if action.dest in _UNUSED:
-            action.help = argparse.SUPPRESS
-    parser.set_defaults(out=None, no_plots=None)
     parser.add_argument(
         "--bags",
         metavar="DIR",
@@ -80,10 +74,7 @@ def run(args: argparse.Namespace) -> int:
     """Run `gripper-sim ros-sweep`; returns the exit status."""
     from ..ros_sweep import run_ros_sweep
 
-    for dest in _UNUSED:
-        if getattr(args, dest, None):
-            flag = "--" + dest.replace("_", "-")
-            raise InputError(flag, getattr(args, dest), "not used by ros-sweep (give --bags DIR)")
+    _simulate.refuse_output_flags(args, "ros-sweep", "give --bags DIR")
     inputs = _simulate.build_inputs(args)
     step = args.grid_step
     if step is not None:

@@ -56,6 +56,8 @@ __all__ = [
     "add_arguments",
     "run",
     "build_inputs",
+    "add_input_arguments",
+    "refuse_output_flags",
     "outcome_line",
     "write_trial_outputs",
 ]
@@ -165,6 +167,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 # --------------------------------------------------------------------------- inputs
+#: simulate's output flags, which commands that reuse its input flags do not take.
+OUTPUT_FLAGS = ("out", "no_plots")
+
+
+def add_input_arguments(parser: argparse.ArgumentParser) -> None:
+    """simulate's input flags for another command (its output flags hidden)."""
+    add_arguments(parser)
+    for action in parser._actions:
+        if action.dest in OUTPUT_FLAGS:
+            action.help = argparse.SUPPRESS
+    parser.set_defaults(out=None, no_plots=None)
+
+
+def refuse_output_flags(args: argparse.Namespace, command: str, instead: str) -> None:
+    """InputError naming an output flag of simulate given to `command`."""
+    for dest in OUTPUT_FLAGS:
+        if getattr(args, dest, None):
+            flag = "--" + dest.replace("_", "-")
+            raise InputError(flag, getattr(args, dest), f"not used by {command} ({instead})")
+
+
 def _known_names() -> list[str]:
     return [*FIELD_UNITS, *_ALIASES]
 
