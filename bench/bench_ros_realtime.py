@@ -114,7 +114,9 @@ def main() -> int:
             proc.wait(timeout=60)
     log = np.load(ticks_file)
     starts = log["starts"]
-    window = starts[(starts >= begin) & (starts <= end)]
+    inside = (starts >= begin) & (starts <= end)
+    window = starts[inside]
+    work_ns = log["work"][inside]
     stats = period_stats(window, NOMINAL_NS)
     span_s = (end - begin) / 1e9
     print(
@@ -136,6 +138,16 @@ def main() -> int:
     late_at = window[1:][periods > LATE_FACTOR * NOMINAL_NS]
     near = sum(int(np.any(np.abs(np.asarray(boundaries) - t) < 100_000_000)) for t in late_at)
     print(f"    of which within 0.1 s of a grasp start (set start, reset, start_grasp): {near}")
+    late = np.flatnonzero(periods > LATE_FACTOR * NOMINAL_NS)  # tick late[i] + 1 is late
+    overran = int(np.count_nonzero(work_ns[late] > NOMINAL_NS))
+    print(
+        f"    after a tick whose work overran the period: {overran}; "
+        f"woke late after a normal tick: {late.size - overran}"
+    )
+    print(
+        f"  work per tick: p50 {np.median(work_ns) / 1e3:.0f} us, "
+        f"p99 {np.percentile(work_ns, 99) / 1e3:.0f} us, max {work_ns.max() / 1e3:.0f} us"
+    )
     print(f"  grasps: {sum(outcomes.values())} {outcomes}")
     for name, seconds in cpu.items():
         print(f"  CPU {name}: {100 * seconds / span_s:.0f} % of one core")

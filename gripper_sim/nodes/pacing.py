@@ -2,8 +2,9 @@
 
 `sleep_until` sleeps until `SPIN_NS` before the deadline, then busy-waits: a plain sleep
 wakes 50-100 us late and a ROS timer drifts and misses ticks (docs/ROS.md, "sim_node").
-`TickLog` keeps the wall time (time.perf_counter_ns) at which every tick started, for the
-/diagnostics summary and the optional `timing_log` file.
+`TickLog` keeps the wall time (time.perf_counter_ns) at which every tick started and the
+time its work took, for the /diagnostics summary and the optional `timing_log` file: a
+late tick either follows a tick whose work overran the period, or woke up late.
 """
 
 from __future__ import annotations
@@ -95,19 +96,29 @@ class TickLog:
 
     def __init__(self) -> None:
         self._chunks: list[npt.NDArray[np.int64]] = []
+        self._work_chunks: list[npt.NDArray[np.int64]] = []
         self._buf = np.zeros(_CHUNK, dtype=np.int64)
+        self._work = np.zeros(_CHUNK, dtype=np.int64)  # ns of work of each tick
         self._n = 0
         self._gap_after: list[int] = []  # total tick count before each gap
         self._total = 0
 
     def add(self, t_ns: int) -> None:
+        """A tick started at `t_ns`."""
+        if self._n == _CHUNK:
+            self._chunks.append(self._buf)
+            self._work_chunks.append(self._work)
+            self._buf = np.zeros(_CHUNK, dtype=np.int64)
+            self._work = np.zeros(_CHUNK, dtype=np.int64)
+            self._n = 0
         self._buf[self._n] = t_ns
         self._n += 1
         self._total += 1
-        if self._n == _CHUNK:
-            self._chunks.append(self._buf)
-            self._buf = np.zeros(_CHUNK, dtype=np.int64)
-            self._n = 0
+
+    def done(self, t_ns: int) -> None:
+        """The latest tick's work ended at `t_ns`."""
+        if self._n:
+            self._work[self._n - 1] = t_ns - self._buf[self._n - 1]
 
     def gap(self) -> None:
         """The next tick does not follow the previous one (paused, or not in real time)."""
@@ -120,6 +131,10 @@ class TickLog:
 
     def starts(self) -> npt.NDArray[np.int64]:
         return np.concatenate([*self._chunks, self._buf[: self._n]])
+
+    def work(self) -> npt.NDArray[np.int64]:
+        """ns from each tick's start to the end of its work (0: not recorded)."""
+        return np.concatenate([*self._work_chunks, self._work[: self._n]])
 
     def recent(self, n: int) -> npt.NDArray[np.int64]:
         """The last `n` tick starts after the latest gap."""
@@ -136,5 +151,11 @@ class TickLog:
         return [starts[a:b] for a, b in itertools.pairwise(edges) if b > a]
 
     def save(self, path: str | Path) -> None:
-        """Write the tick starts (int64 ns) and the gap positions to a .npz file."""
-        np.savez(Path(path), starts=self.starts(), gaps=np.asarray(self._gap_after, np.int64))
+        """Write the tick starts and work durations (int64 ns) and the gap positions to a
+        .npz file."""
+        np.savez(
+            Path(path),
+            starts=self.starts(),
+            work=self.work(),
+            gaps=np.asarray(self._gap_after, np.int64),
+        )
