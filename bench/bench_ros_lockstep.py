@@ -12,7 +12,7 @@ average (the machine may be shared).
 
 Usage: .venv/bin/python bench/bench_ros_lockstep.py [--grasps 10] [--in-process]
        [--executor events|single] [--contacts touching|all|none] [--publish-every N]
-       [--no-recorder] [--record-in-process]
+       [--no-recorder] [--recorder-window 250] [--record-in-process]
 Runs on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) in a private ROS_DOMAIN_ID.
 """
 
@@ -41,6 +41,28 @@ def env() -> dict[str, str]:
     e["PYTHONPATH"] = os.pathsep.join([str(REPO), e.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     e["PYTHONUNBUFFERED"] = "1"
     return e
+
+
+def missing_states(bag: Path, steps: dict[int, int]) -> int:
+    """How many of the trials' /joint_states (steps + 1 distinct stamps each, from the
+    trial's trial_start_ns in /trial/status) a bag lacks."""
+    from gripper_sim.bagtools import read_bag_messages
+    from gripper_sim.nodes.messages import nanoseconds
+
+    starts: dict[int, int] = {}
+    stamps: set[int] = set()
+    for topic, _, _, msg in read_bag_messages(bag, ("/trial/status", "/joint_states")):
+        if topic == "/joint_states":
+            stamps.add(int(nanoseconds(msg.header.stamp)))
+        else:
+            v = {kv.key: kv.value for kv in msg.values}
+            starts[int(v["trial_id"])] = int(v["trial_start_ns"])
+    missing = 0
+    for trial, n in steps.items():
+        first = starts[trial]
+        want = {first + k * 1_000_000 for k in range(n + 1)}  # dt 1 ms (the params file)
+        missing += len(want - stamps)
+    return missing
 
 
 def node(module: str, params: list[str], log: Path) -> subprocess.Popen[bytes]:
@@ -72,6 +94,12 @@ def main() -> int:
     p.add_argument("--publish-every", type=int, default=1, help="sim_node publish_every")
     p.add_argument("--no-recorder", action="store_true")
     p.add_argument(
+        "--recorder-window",
+        type=int,
+        default=250,
+        help="sim_node recorder_window (ticks; 0: lockstep never waits for the recorder)",
+    )
+    p.add_argument(
         "--record-in-process",
         action="store_true",
         help="sim_node writes the bags itself (record_output) instead of the recorder node",
@@ -94,6 +122,7 @@ def main() -> int:
     work = Path(tempfile.mkdtemp(prefix="bench_lockstep_"))
     sim_params = ["mode:=lockstep", f"executor:={args.executor}"]
     sim_params += [f"contact_topics:={args.contacts}", f"publish_every:={args.publish_every}"]
+    sim_params.append(f"recorder_window:={args.recorder_window}")
     if args.in_process:
         sim_params.append("with_controller:=true")
     if args.record_in_process:
@@ -117,11 +146,13 @@ def main() -> int:
         time.sleep(1.0 if recording else 0.0)
         cpu0 = {k: cpu_s(proc.pid) for k, proc in procs.items()}
         ticks, wall = 0, 0.0
+        results = []
         for k in range(args.grasps):
             t0 = time.perf_counter()
             result = client.grasp_at(*STARTS[k % len(STARTS)], timeout=300.0)
             wall += time.perf_counter() - t0
             ticks += result.steps
+            results.append(result)
         cpu = {k: cpu_s(proc.pid) - cpu0[k] for k, proc in procs.items()}
     finally:
         client.close()
@@ -134,7 +165,8 @@ def main() -> int:
     layout = "one process (with_controller)" if args.in_process else "two processes"
     print(
         f"lockstep, {layout}, executor {args.executor}, contact_topics {args.contacts}, "
-        f"publish_every {args.publish_every}, recorder {'on' if recording else 'off'}, "
+        f"publish_every {args.publish_every}, recorder {'on' if recording else 'off'} "
+        f"(recorder_window {args.recorder_window}), "
         f"in-process recording "
         f"{('split ' + args.record_split) if args.record_in_process else 'off'}"
     )
@@ -144,11 +176,14 @@ def main() -> int:
     if recording:
         from gripper_sim.bagtools import bag_topic_counts
 
-        counts = bag_topic_counts(work / "bags" / "lockstep")
+        bag = work / "bags" / "lockstep"
+        counts = bag_topic_counts(bag)
         print(
             f"  recorder: {sum(counts.values())} messages in {len(counts)} topics "
             f"({counts.get('/joint_states', 0)} /joint_states)"
         )
+        missing = missing_states(bag, {r.trial_id: r.steps for r in results})
+        print(f"  /joint_states of the measured trials missing from the bag: {missing}")
     if args.record_in_process:
         from gripper_sim.bagtools import bag_topic_counts
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import shutil
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -134,11 +134,17 @@ def _open_reader(path: Path) -> Any:
     return reader
 
 
-def read_bag_messages(path: str | Path) -> Iterator[tuple[str, str, int, Any]]:
-    """Yield (topic, msgtype, log_time_ns, decoded message) of every message, in time order."""
+def read_bag_messages(
+    path: str | Path, topics: Collection[str] | None = None
+) -> Iterator[tuple[str, str, int, Any]]:
+    """Yield (topic, msgtype, log_time_ns, decoded message) of every message (of `topics`
+    only, if given), in time order."""
     reader = _open_reader(Path(path))
     try:
-        for conn, log_ns, raw in reader.messages():
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        if not conns:  # (rosbags would read every connection for an empty filter)
+            return
+        for conn, log_ns, raw in reader.messages(connections=conns):
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
             except Exception as exc:

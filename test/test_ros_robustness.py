@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.context import Context
 from rclpy.node import Node
@@ -153,6 +153,8 @@ def test_fast_trials_land_in_their_own_bags(procs: NodeProcs, tmp_path: Path) ->
     assert "WARN" not in procs.output(rec), procs.output(rec)
 
 
+SHALLOW = 100  # the recorder's qos_depth in the lockstep test
+WINDOW = 30  # sim_node's recorder_window there (ticks)
 #: The nodes' topics (the recorder records them all).
 TOPICS = ("/joint", "/object", "/contact", "/clock", "/trial", "/grasp", "/hand")
 
@@ -174,14 +176,17 @@ def test_lockstep_trials_through_the_nodes_land_in_their_own_bags(
 ) -> None:
     """sim_node (lockstep), grasp_controller and the recorder, grasps back to back: every
     message that says which trial it is of (trial id, sim-time stamp) is in that trial's
-    bag, and every trial has a bag."""
+    bag, and every trial has a bag. The recorder's queues hold only 100 messages a topic,
+    far less than lockstep gets ahead of it: it loses nothing because the sim waits for it
+    (recorder_window 30 ticks, nodes/recorder_gate.py)."""
     out = tmp_path / "bags"
-    rec = _recorder(procs, out)
+    rec = _recorder(procs, out, f"qos_depth:={SHALLOW}")
     probe = Probe(procs.domain_id, "robustness_probe")
     try:
         probe.record(DiagnosticStatus, "/grasp/outcome", latched_qos(10))
+        diagnostics = probe.record(DiagnosticArray, "/diagnostics", 10)
         probe.spin_until(lambda: "recorder" in probe.node.get_node_names(), TIMEOUT, "recorder")
-        procs.node("sim_node", "mode:=lockstep")
+        procs.node("sim_node", "mode:=lockstep", f"recorder_window:={WINDOW}")
         procs.node("grasp_controller")
 
         def recorded() -> bool:  # the recorder subscribes to every topic the nodes publish
@@ -199,6 +204,13 @@ def test_lockstep_trials_through_the_nodes_land_in_their_own_bags(
         starts = [(0.0, 0.12), (0.09, 0.06), (0.05, 0.08), (-0.08, 0.1)] * 2
         results = [client.grasp_at(x, y, timeout=TIMEOUT) for x, y in starts]
         probe.spin_until(lambda: len(probe.messages["/grasp/outcome"]) >= len(starts), TIMEOUT)
+        probe.spin_until(  # the sim's 1 Hz diagnostics name the recorder it waits for
+            lambda: any(
+                values_of(d.status[0]).get("recorders") == "/recorder" for d in diagnostics
+            ),
+            TIMEOUT,
+            "/diagnostics naming the recorder",
+        )
     finally:
         probe.close()
     for proc in procs.procs[1:]:

@@ -34,6 +34,12 @@ is certain, i.e. once a later trial's start is known or the simulator has report
 `trial_grace` s after it arrived; a trial's bag is closed `trial_grace` s after a later
 trial became known (and every message received until then is written).
 
+Lockstep flow control: every PROGRESS_EVERY_NS of sim time the recorder announces on the
+hidden topic /_recorder_progress (diagnostic_msgs/KeyValue: its node name, the sim-time
+stamp of the newest /joint_states it has taken), and a lockstep sim_node waits whenever it
+would get more than `recorder_window` ticks ahead (nodes/recorder_gate.py): a recorder that
+takes every topic it records loses nothing however fast lockstep could go.
+
 Exit status: 0 after SIGINT/SIGTERM (every bag closed, metadata.yaml written), 2 for an
 invalid parameter or a bag directory that exists already (never overwritten), 1 when a bag
 cannot be written.
@@ -57,6 +63,7 @@ from types import FrameType
 from typing import Any
 
 import rclpy
+from diagnostic_msgs.msg import KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import (
     InvalidParameterTypeException,
@@ -75,6 +82,7 @@ from rosbags.interfaces import Nodetype, Qos
 
 from ..errors import InputError
 from .bag_file import BagError, BagExistsError, BagFile, definition, to_bag_qos, typestore
+from .recorder_gate import PROGRESS_EVERY_NS, PROGRESS_TOPIC
 from .scene import TF_TOPIC, TF_TYPE
 from .spin import check_overrides, declare_typed, parameter_error_line, remember_arguments
 from .tf_synth import SOURCE_TOPICS as TF_SOURCES
@@ -85,6 +93,7 @@ __all__ = ["TRIAL_TOPIC", "STATUS_TOPIC", "Recorder", "main", "validate_paramete
 #: Topic on which the simulator announces the current trial (std_msgs/msg/UInt32,
 #: reliable, transient-local), incremented on every reset.
 TRIAL_TOPIC = "/trial_id"
+PROGRESS_SOURCE = "/joint_states"  # the topic whose progress a lockstep sim waits for
 TRIAL_TYPE = "std_msgs/msg/UInt32"
 #: The simulator's trial state (diagnostic_msgs/msg/DiagnosticStatus; key-values trial_id,
 #: trial_start_ns = stamp of the trial's first state, stamp_ns = last state published).
@@ -323,6 +332,10 @@ class Recorder(Node):
         if self._tf:
             self._skipped.add(TF_TOPIC)  # written by this recorder, not taken from the graph
         self._now: Callable[[], int] = time.time_ns
+        #: Lockstep flow control (nodes/recorder_gate.py): what this recorder has taken.
+        self._progress_pub = self.create_publisher(KeyValue, PROGRESS_TOPIC, 10)
+        self._full_name = self.get_fully_qualified_name()
+        self._announced_ns = -PROGRESS_EVERY_NS
 
         if self.split == "session":
             self._session = self._open_bag(self.output / self.bag_name, None)
@@ -491,9 +504,12 @@ class Recorder(Node):
         record = self._record
         release = self._release
 
+        announce = topic.name == PROGRESS_SOURCE
+
         def callback(data: bytes, info: Any) -> None:
             received = time.monotonic()
             record(topic, data, info["source_timestamp"], received)
+            last = data
             # Take what else is queued on this subscription now: one executor round trip
             # per batch instead of per message keeps up with far more than 1 kHz.
             sub = topic.subscription
@@ -505,12 +521,25 @@ class Recorder(Node):
                         if taken is None:
                             break
                         record(topic, taken[0], taken[1]["source_timestamp"], received)
+                        last = taken[0]
                         n += 1
             except Exception:  # destroyed meanwhile (topics changed): the next spin skips it
                 pass
+            if announce:
+                self._announce(last)
             release(2 * n + 64)  # write held messages whose trial is now certain
 
         return callback
+
+    def _announce(self, joint_states: bytes) -> None:
+        """Tell a lockstep sim how far this recorder has taken /joint_states (every
+        PROGRESS_EVERY_NS of sim time, and whenever sim time goes back: a new sim)."""
+        stamp = _stamp_ns(joint_states, 4)
+        if stamp is None:
+            return
+        if stamp - self._announced_ns >= PROGRESS_EVERY_NS or stamp < self._announced_ns:
+            self._announced_ns = stamp
+            self._progress_pub.publish(KeyValue(key=self._full_name, value=str(stamp)))
 
     def _record(self, topic: _Topic, data: bytes, source_ns: int, received: float) -> None:
         if self._closed:

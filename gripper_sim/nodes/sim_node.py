@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import sys
 import threading
 import time
@@ -19,7 +20,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -46,6 +47,9 @@ from . import scene
 from .bag_file import to_bag_qos
 from .live_view import LiveView
 from .pacing import TickLog, middleware_threads, period_stats, set_priority, sleep_until
+from .publication import ENV as PUBLICATION_ENV
+from .publication import choose_publication_mode, publication_mode_for
+from .recorder_gate import PROGRESS_TOPIC, STALE_S, RecorderGate
 from .ros_params import (
     FIELDS,
     START_FIELDS,
@@ -63,6 +67,7 @@ from .spin import declare_executor_parameter, declare_typed, run_nodes
 __all__ = ["SimNode", "MODES", "NODE_PARAMETERS", "READY", "RUNNING", "ENDED", "main"]
 
 MODES = ("realtime", "lockstep")
+DEFAULT_MODE = "realtime"
 CONTACT_TOPICS = ("touching", "all", "none")
 READY, RUNNING, ENDED = "ready", "running", "ended"
 #: Behind by more than this many periods, the real-time loop drops ticks instead of
@@ -111,7 +116,7 @@ NODE_PARAMETERS: tuple[tuple[str, Any, ParameterDescriptor], ...] = (
             read_only=True,
         ),
     ),
-    ("mode", "realtime", ParameterDescriptor(description="'realtime' or 'lockstep'")),
+    ("mode", DEFAULT_MODE, ParameterDescriptor(description="'realtime' or 'lockstep'")),
     (
         "real_time_factor",
         1.0,
@@ -163,6 +168,16 @@ NODE_PARAMETERS: tuple[tuple[str, Any, ParameterDescriptor], ...] = (
             "or an rtprio limit, else a warning; read at start-up",
             integer_range=_int_range(0, 99),
             read_only=True,
+        ),
+    ),
+    (
+        "recorder_window",
+        250,
+        ParameterDescriptor(
+            description="lockstep: step at most this many ticks ahead of the slowest "
+            "recorder node (it announces what it has taken on /_recorder_progress), so "
+            "its DDS queues (qos_depth, 1000) never overflow; 0: never wait",
+            integer_range=_int_range(0, 100_000),
         ),
     ),
     (
@@ -274,6 +289,8 @@ class SimNode(Node):
         self._lockstep_ticks = 0
         self._resyncs = 0
         self._ticks = TickLog()
+        self._recorders = RecorderGate()
+        self._recorder_window = int(self._param("recorder_window"))
 
         qos = m.DATA_QOS
         self._clock_pub = self.create_publisher(Clock, m.CLOCK, qos)
@@ -311,6 +328,7 @@ class SimNode(Node):
             self._tick_pubs[m.contact_point_topic(body)] = point_pub
         self.create_subscription(JointState, m.JOINT_COMMANDS, self._on_command, qos, raw=True)
         self._phase_text = "no grasp_controller"
+        self.create_subscription(KeyValue, PROGRESS_TOPIC, self._on_recorder_progress, 100)
         self.create_subscription(DiagnosticStatus, m.GRASP_PHASE, self._on_phase, m.latched_qos(10))
         self._live: LiveView | None = None
         self._recording: SimRecording | None = None
@@ -350,7 +368,8 @@ class SimNode(Node):
         self._loop.start()
         self.get_logger().info(
             f"mode {self._mode}, dt {self._trial_inputs.dt} s, trial {self._trial_id} ready "
-            f"at ({self._trial_inputs.x_i}, {self._trial_inputs.y_i})"
+            f"at ({self._trial_inputs.x_i}, {self._trial_inputs.y_i}); "
+            f"{PUBLICATION_ENV}={os.environ.get(PUBLICATION_ENV, '(unset)')}"
         )
 
     def _warm_up(self) -> None:
@@ -428,11 +447,22 @@ class SimNode(Node):
             self._contact_topics = str(values["contact_topics"])
         if "publish_every" in values:
             self._publish_every = int(values["publish_every"])
+        if "recorder_window" in values:
+            self._recorder_window = int(values["recorder_window"])
+            if self._mode == "lockstep":
+                self._lockstep_try()
         if "mode" in values and values["mode"] != self._mode:
             self._mode = str(values["mode"])
             self._executor_priority()  # this callback runs in the executor's thread
             self._ticks.gap()
             self.get_logger().info(f"mode {self._mode}")
+            suits = publication_mode_for(self._mode)
+            if os.environ.get(PUBLICATION_ENV, suits) != suits:
+                self.get_logger().info(
+                    f"publishing stays {os.environ[PUBLICATION_ENV]} (fixed at start-up); "
+                    f"mode {self._mode} runs best with {PUBLICATION_ENV}={suits}: start "
+                    f"sim_node with -p mode:={self._mode} for that"
+                )
             self._publish_status()
             if self._mode == "lockstep":
                 self._lockstep_try()
@@ -675,6 +705,11 @@ class SimNode(Node):
             values["lockstep_ticks"] = self._lockstep_ticks
             values["resyncs"] = self._resyncs
             values["bad_commands"] = self._bad_commands
+            values["recorders"] = ",".join(
+                f"{name}{' (stale)' if r.stale else ''}"
+                for name, r in self._recorders.recorders.items()
+            )
+            values["recorder_waits"] = self._recorders.waits
         stats = period_stats(recent, period)
         for key in ("p50_ms", "p99_ms", "max_ms", "late_fraction"):
             values[f"period_{key}"] = stats[key]
@@ -732,10 +767,20 @@ class SimNode(Node):
         return self._cmd
 
     def _lockstep_try(self) -> None:
-        """Step once if the latest command answers the last published state (lock held)."""
+        """Step once if the latest command answers the last published state and no recorder
+        node lags too far behind (lock held)."""
         cmd = self._applicable()
         if cmd is None or self._cmd_used or self._cmd_ns != self._published_ns:
             return
+        window_ns = self._recorder_window * self._dt_ns
+        if not self._recorders.may_step(self._clock_ns + self._dt_ns, window_ns, time.monotonic()):
+            return
+        for name in self._recorders.newly_stale:
+            self.get_logger().warning(
+                f"recorder {name} has announced nothing for {STALE_S} s while lockstep waited "
+                "for it: no longer waiting for it (killed, or not recording /joint_states?)"
+            )
+        self._recorders.newly_stale.clear()
         if self._paused:
             if self._budget <= 0:
                 return
@@ -748,8 +793,21 @@ class SimNode(Node):
         elif self._status_due:
             self._publish_status()
 
+    def _on_recorder_progress(self, msg: KeyValue) -> None:
+        """A recorder node has taken every /joint_states up to the sim time it announces."""
+        try:
+            taken_ns = int(msg.value)
+        except ValueError:
+            return
+        with self._lock:
+            self._recorders.heard(str(msg.key), taken_ns)
+            if self._mode == "lockstep":
+                self._lockstep_try()
+
     def _republish_if_unanswered(self) -> None:
         with self._lock:
+            if self._mode == "lockstep":
+                self._lockstep_try()  # a recorder it waited for may have gone quiet
             waiting = self._mode == "lockstep" and self._state != ENDED and not self._paused
             unanswered = self._cmd_ns != self._published_ns
             if waiting and unanswered and time.monotonic() - self._published_wall > REPUBLISH_S:
@@ -833,6 +891,7 @@ class SimNode(Node):
                 if self._mode == "realtime":
                     self._ticks.add(start)
                     self._realtime_tick()
+                    self._ticks.done(time.perf_counter_ns())
             if start - last_diagnostics >= 1_000_000_000:
                 self._publish_diagnostics()
                 last_diagnostics = start
@@ -932,6 +991,7 @@ def _nodes() -> list[Node]:
 def main(args: Sequence[str] | None = None) -> int:
     """Run `gripper_sim` until SIGINT/SIGTERM; the exit status."""
     sys.setswitchinterval(1e-4)  # the real-time thread gets the GIL within 0.1 ms
+    choose_publication_mode(args, "gripper_sim", DEFAULT_MODE)  # before the first node
     return run_nodes([_nodes], "gripper_sim", args)
 
 
