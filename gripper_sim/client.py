@@ -10,6 +10,12 @@ trial's /grasp/outcome. Every call uses `call_async`; by default the client spin
 node's executor (or a private one) until the answer is in. If another thread spins the
 node already, pass `spin=False`. Failures raise `RosError` (service missing, timeout,
 refused call) or `InputError` (the sim refused the start position).
+
+A request without an answer after `resend_after` s is sent again: right after discovery
+a DDS server can drop its response because its response writer has not matched this
+client's reader yet (rmw_fastrtps waits 100 ms for that, less than discovery takes on a
+loaded machine). Setting the start and resetting are safe to repeat; start_grasp is
+repeated only while the controller's /grasp/phase does not show the trial running.
 """
 
 from __future__ import annotations
@@ -26,7 +32,6 @@ from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.task import Future
 from std_srvs.srv import Trigger
 
 from .errors import InputError, RosError
@@ -35,6 +40,7 @@ from .nodes.messages import GRASP_OUTCOME, GRASP_PHASE, latched_qos, values_of
 __all__ = ["GraspResult", "GraspClient"]
 
 _TRIAL = re.compile(r"^trial (\d+)\b")
+_GRASPING = re.compile(r"^grasping trial (\d+)\b")
 
 
 @dataclass(frozen=True)
@@ -78,7 +84,11 @@ class GraspClient:
         controller: str = "/grasp_controller",
         executor: Executor | None = None,
         spin: bool = True,
+        resend_after: float = 2.0,
     ) -> None:
+        if not (math.isfinite(resend_after) and resend_after > 0.0):
+            raise InputError("resend_after", resend_after, "a positive number of s")
+        self._resend_s = float(resend_after)
         self._node = node
         self._sim = sim
         self._controller = controller
@@ -95,6 +105,7 @@ class GraspClient:
         self._start = node.create_client(Trigger, f"{controller}/start_grasp")
         self._outcomes: dict[int, GraspResult] = {}
         self._seen: tuple[int, str] = (0, "")  # (sim trial, sim state) the controller saw
+        self._driving = 0  # the latest trial the controller has reported grasping
         self._subs = [
             node.create_subscription(
                 DiagnosticStatus, GRASP_OUTCOME, self._on_outcome, latched_qos(10)
@@ -117,6 +128,8 @@ class GraspClient:
         v = values_of(msg)
         if v.get("sim_trial_id"):
             self._seen = (int(v["sim_trial_id"]), v.get("sim_state", ""))
+        if v.get("state") in ("grasping", "finishing") and v.get("trial_id"):
+            self._driving = max(self._driving, int(v["trial_id"]))
 
     # ------------------------------------------------------------------ waiting
     def _spin_until(self, done: Callable[[], bool], deadline: float, what: str) -> None:
@@ -129,33 +142,85 @@ class GraspClient:
             else:
                 time.sleep(min(0.005, left))
 
-    def _result(self, future: Future, deadline: float, what: str) -> Any:
-        self._spin_until(future.done, deadline, what)
-        exc = future.exception()
-        if exc is not None:
-            raise RosError(f"{what} failed: {exc}")
-        return future.result()
-
-    def _trigger(self, client: Any, deadline: float) -> str:
+    def _call(
+        self,
+        client: Any,
+        request: Any,
+        deadline: float,
+        settled: Callable[[], bool] | None = None,
+    ) -> tuple[Any, int]:
+        """The first answer to `request` and the number of requests sent. The request is
+        sent again every `resend_after` s without an answer; with `settled`, only while
+        `settled()` is false, and the answer is None once `settled()` is true without one
+        (its effect has been seen: the answer itself was lost)."""
         name = client.srv_name
         self._spin_until(client.service_is_ready, deadline, f"service {name}")
-        response = self._result(client.call_async(Trigger.Request()), deadline, name)
+        futures = [client.call_async(request)]
+
+        def answered() -> bool:
+            return any(f.done() for f in futures) or (settled is not None and settled())
+
+        try:
+            while not answered():
+                if time.monotonic() >= deadline:
+                    raise RosError(f"timed out waiting for {name} ({len(futures)} requests)")
+                try:
+                    resend_at = min(deadline, time.monotonic() + self._resend_s)
+                    self._spin_until(answered, resend_at, f"the answer of {name}")
+                except RosError:
+                    if time.monotonic() < deadline:
+                        futures.append(client.call_async(request))
+        finally:
+            for f in futures:
+                if not f.done():
+                    client.remove_pending_request(f)
+        first = next((f for f in futures if f.done()), None)
+        if first is None:
+            return None, len(futures)
+        exc = first.exception()
+        if exc is not None:
+            raise RosError(f"{name} failed: {exc}")
+        return first.result(), len(futures)
+
+    def _trigger(self, client: Any, deadline: float) -> str:
+        response, _ = self._call(client, Trigger.Request(), deadline)
         if not response.success:
-            raise RosError(f"{name} refused: {response.message}")
+            raise RosError(f"{client.srv_name} refused: {response.message}")
         return str(response.message)
+
+    def _start_grasp(self, trial: int, deadline: float) -> int:
+        """start_grasp for `trial` or later, repeated while the controller reports no such
+        grasp; returns the trial the controller grasps."""
+
+        def started() -> bool:
+            return self._driving >= trial or trial in self._outcomes
+
+        response, sent = self._call(self._start, Trigger.Request(), deadline, started)
+        if response is None:  # the grasp runs: only the answer was lost
+            return max(self._driving, trial)
+        match = _GRASPING.match(str(response.message))
+        if response.success and match is not None:
+            return int(match.group(1))
+        if response.success:
+            raise RosError(f"{self._start.srv_name} answered {response.message!r}: no trial id")
+        if sent > 1:  # an earlier request may have started it: its phase is on its way
+            try:
+                self._spin_until(started, min(deadline, time.monotonic() + self._resend_s), "")
+                return max(self._driving, trial)
+            except RosError:
+                pass
+        raise RosError(f"{self._start.srv_name} refused: {response.message}")
 
     # ------------------------------------------------------------------ grasps
     def set_start(self, x: float, y: float, timeout: float = 10.0) -> None:
         """Set x_i, y_i (m) on the sim in one atomic call; InputError if it refuses them."""
         deadline = time.monotonic() + timeout
-        name = self._params.srv_name
-        self._spin_until(self._params.service_is_ready, deadline, f"service {name}")
         request = SetParametersAtomically.Request()
         request.parameters = [
             Parameter("x_i", value=float(x)).to_parameter_msg(),
             Parameter("y_i", value=float(y)).to_parameter_msg(),
         ]
-        response = self._result(self._params.call_async(request), deadline, name)
+        response, _ = self._call(self._params, request, deadline)
         if not response.result.successful:
             raise InputError("x_i, y_i", (x, y), response.result.reason)
 
@@ -179,7 +244,7 @@ class GraspClient:
             deadline,
             f"{self._controller} to see trial {trial}",
         )
-        self._trigger(self._start, deadline)
+        trial = self._start_grasp(trial, deadline)
         self._spin_until(lambda: trial in self._outcomes, deadline, f"the outcome of trial {trial}")
         return self._outcomes[trial]
 

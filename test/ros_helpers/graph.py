@@ -20,7 +20,14 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+from rcl_interfaces.srv import (
+    DescribeParameters,
+    GetParameters,
+    GetParameterTypes,
+    ListParameters,
+    SetParameters,
+    SetParametersAtomically,
+)
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -32,6 +39,16 @@ from std_srvs.srv import Trigger
 REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "gripper_sim.params.yaml"
 TIMEOUT = 120.0  # s: discovery, start-up (a cold numba cache compiles for ~15 s), a grasp
+RESEND_S = 5.0  # s without an answer before a parameter request is sent again
+#: Services whose request may be repeated (the same parameters set twice, read twice).
+IDEMPOTENT = (
+    GetParameters,
+    GetParameterTypes,
+    ListParameters,
+    DescribeParameters,
+    SetParameters,
+    SetParametersAtomically,
+)
 
 
 def domain(offset: int) -> int:
@@ -187,11 +204,29 @@ class Probe:
         return self._clients[key]
 
     def call(self, srv_type: Any, name: str, request: Any, timeout: float = TIMEOUT) -> Any:
+        """The answer of service `name`. A parameter service's request is sent again every
+        RESEND_S s without an answer: right after discovery a server can drop its response
+        (its response writer has not matched our reader yet), and these requests are safe
+        to repeat. Other requests (Trigger) are sent once."""
         client = self._client(srv_type, name)
         self.spin_until(client.service_is_ready, timeout, f"service {name}")
-        future = client.call_async(request)
-        self.spin_until(future.done, timeout, f"the answer of {name}")
-        return future.result()
+        futures = [client.call_async(request)]
+        deadline = time.monotonic() + timeout
+        resend = srv_type in IDEMPOTENT
+        while not any(f.done() for f in futures):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise AssertionError(
+                    f"timed out after {timeout} s waiting for the answer of {name} "
+                    f"({len(futures)} requests)"
+                )
+            step = min(RESEND_S, left) if resend else left
+            try:
+                self.spin_until(lambda: any(f.done() for f in futures), step)
+            except AssertionError:
+                if resend:
+                    futures.append(client.call_async(request))
+        return next(f for f in futures if f.done()).result()
 
     def trigger(self, name: str, timeout: float = TIMEOUT) -> tuple[bool, str]:
         response = self.call(Trigger, name, Trigger.Request(), timeout)
