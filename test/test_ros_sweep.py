@@ -5,7 +5,9 @@ of the hand) runs sim_node (lockstep, writing the trial bags itself) and grasp_c
 as real processes in a private ROS domain on loopback; every bag holds every tick of its
 grasp and a resolvable Foxglove scene, and the SGR, the counts and every start's row of
 sgr_starts.csv (outcome, reason, time, final pose, contacts) computed from the bags alone
-must equal the grid engine's. Then the one-line refusals (exit status 2) of both commands.
+must equal the grid engine's. The same grid recorded by the recorder node (`--recording
+node`, lockstep waiting for it) must be as complete. Then the one-line refusals (exit
+status 2) of both commands.
 Every wait has a generous timeout; nothing asserts on wall-clock speed.
 """
 
@@ -15,7 +17,6 @@ import json
 import shutil
 import subprocess
 import sys
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,13 +58,11 @@ class Sweep:
     tmp: Path
 
 
-@pytest.fixture(scope="module")
-def sweep(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Sweep]:
-    tmp = tmp_path_factory.mktemp("ros_sweep")
-    env = node_env(domain(53))
+def _run_sweep(tmp: Path, domain_id: int, *extra: str) -> Sweep:
+    env = node_env(domain_id)
     bags = tmp / "bags"
     done = _cli(
-        "ros-sweep", "--grid-step", str(STEP), "--bags", str(bags), "--json",
+        "ros-sweep", "--grid-step", str(STEP), "--bags", str(bags), "--json", *extra,
         env=env, timeout=SWEEP_TIMEOUT,
     )  # fmt: skip
     logs = "\n".join(
@@ -72,7 +71,19 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Sweep]:
     )
     assert done.returncode == 0, f"{done.stdout}\n{done.stderr}\n{logs}"
     manifest = json.loads((bags / MANIFEST_NAME).read_text())
-    yield Sweep(bags, manifest, json.loads(done.stdout), env, tmp)
+    return Sweep(bags, manifest, json.loads(done.stdout), env, tmp)
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory: pytest.TempPathFactory) -> Sweep:
+    """The default sweep: sim_node writes the trial bags."""
+    return _run_sweep(tmp_path_factory.mktemp("ros_sweep"), domain(53))
+
+
+@pytest.fixture(scope="module")
+def node_sweep(tmp_path_factory: pytest.TempPathFactory) -> Sweep:
+    """`--recording node`: the recorder node writes them, lockstep waiting for it."""
+    return _run_sweep(tmp_path_factory.mktemp("ros_sweep_node"), domain(54), "--recording", "node")
 
 
 def test_sweep_ran_every_start_and_stopped_the_nodes(sweep: Sweep) -> None:
@@ -94,6 +105,10 @@ def test_sweep_ran_every_start_and_stopped_the_nodes(sweep: Sweep) -> None:
 
 
 def test_sgr_from_bags_equals_compute_sgr(sweep: Sweep) -> None:
+    _check_sgr_from_bags(sweep)
+
+
+def _check_sgr_from_bags(sweep: Sweep) -> None:
     out = sweep.tmp / "sgr_from_bags"
     done = _cli("sgr-from-bags", str(sweep.bags), "--out", str(out), "--json", env=sweep.env)
     assert done.returncode == 0, done.stderr
@@ -123,6 +138,22 @@ def test_every_trial_bag_carries_a_resolvable_scene(sweep: Sweep) -> None:
     """Per-trial bags from the sweep are complete (every tick of the grasp, in order) and
     open in Foxglove: each has /tf, its own hand markers and every frame id resolving to
     palm at its stamp (docs/FOXGLOVE.md)."""
+    _check_bags(sweep)
+
+
+def test_a_sweep_recorded_by_the_recorder_node_is_as_complete(node_sweep: Sweep) -> None:
+    """The same grid recorded by the recorder node (from DDS, not in sim_node): every
+    tick of every grasp in its bag, and the SGR from the bags equals compute_sgr."""
+    m = node_sweep.manifest
+    assert m["status"] == "complete", m["error"]
+    assert m["recording"] == "node"
+    assert set(m["exit_status"].values()) == {0}, m["exit_status"]
+    assert m["n_run"] == 18 and m["missing_bags"] == [] and m["unfinished_bags"] == []
+    _check_bags(node_sweep)
+    _check_sgr_from_bags(node_sweep)
+
+
+def _check_bags(sweep: Sweep) -> None:
     for t in sweep.manifest["starts"]:
         bag = read_bag(sweep.bags / t["bag"])
         assert len(bag.messages["/hand/markers"]) == 1, t["bag"]
