@@ -261,6 +261,58 @@ def test_lockstep_trials_through_the_nodes_land_in_their_own_bags(
 RELAY = "/joint_commands_relay"
 
 
+class Relay:
+    """Forwards the controller's commands (remapped to RELAY) to /joint_commands; once
+    `armed`, it drops the commands whose index among the distinct commands (stamp, bytes)
+    seen since then is in `drop`: lost on the way, the sim never gets them."""
+
+    def __init__(self, probe: Probe) -> None:
+        self.sent: dict[int, list[bytes]] = {}  # stamp -> commands the controller sent
+        self.dropped: list[tuple[int, bytes]] = []
+        self.armed = False
+        self.drop: set[int] = set()
+        self.seen = 0
+        self._distinct: set[tuple[int, bytes]] = set()
+        self._out = probe.node.create_publisher(JointState, "/joint_commands", 1000)
+        self._sub = probe.node.create_subscription(JointState, RELAY, self._forward, 1000, raw=True)
+
+    def _forward(self, data: bytes) -> None:
+        batch = [data]
+        with self._sub.handle:
+            while (taken := self._sub.handle.take_message(JointState, True)) is not None:
+                batch.append(taken[0])
+        for raw in batch:
+            ns = int(nanoseconds(deserialize_message(raw, JointState).header.stamp))
+            self.sent.setdefault(ns, []).append(raw)
+            if self.armed and (ns, raw) not in self._distinct:
+                self._distinct.add((ns, raw))
+                self.seen += 1
+                if self.seen - 1 in self.drop:
+                    self.dropped.append((ns, raw))
+                    continue
+            self._out.publish(raw)
+
+
+def _relayed_nodes(procs: NodeProcs, probe: Probe) -> Relay:
+    """sim_node in lockstep and grasp_controller, whose commands go through a Relay."""
+    relay = Relay(probe)
+    procs.node("sim_node", "mode:=lockstep")
+    argv = [sys.executable, "-m", "gripper_sim.nodes.grasp_controller", "--ros-args"]
+    argv += ["--params-file", str(PARAMS), "-r", f"/joint_commands:={RELAY}"]
+    procs.start("grasp_controller", argv)
+    probe.spin_until(
+        lambda: (
+            probe.node.count_subscribers("/joint_commands") > 0
+            and probe.node.count_publishers(RELAY) > 0
+            and probe.node.count_publishers("/grasp/outcome") > 0
+        ),
+        TIMEOUT,
+        "sim_node and grasp_controller",
+    )
+    probe.spin_for(1.0)  # let every endpoint match
+    return relay
+
+
 def test_lost_commands_are_sent_again_and_the_trial_equals_simulate(
     procs: NodeProcs, tmp_path: Path
 ) -> None:
@@ -271,49 +323,13 @@ def test_lost_commands_are_sent_again_and_the_trial_equals_simulate(
     x, y = 0.05, 0.08
     probe = Probe(procs.domain_id, "relay_probe")
     try:
-        sent: dict[int, list[bytes]] = {}  # stamp -> commands the controller sent for it
-        dropped: list[int] = []
-        plan = {"armed": False, "drop": {0, 100}, "seen": 0}
-        out_pub = probe.node.create_publisher(JointState, "/joint_commands", 1000)
-        holder: dict[str, Any] = {}
-
-        def forward(data: bytes) -> None:
-            sub = holder["sub"]
-            batch = [data]
-            with sub.handle:
-                while (taken := sub.handle.take_message(JointState, True)) is not None:
-                    batch.append(taken[0])
-            for raw in batch:
-                ns = int(nanoseconds(deserialize_message(raw, JointState).header.stamp))
-                first = ns not in sent
-                sent.setdefault(ns, []).append(raw)
-                if plan["armed"] and first:
-                    plan["seen"] += 1
-                    if plan["seen"] - 1 in plan["drop"]:
-                        dropped.append(ns)
-                        continue  # lost: the sim never gets it
-                out_pub.publish(raw)
-
-        holder["sub"] = probe.node.create_subscription(JointState, RELAY, forward, 1000, raw=True)
         states = probe.record_raw(JointState, "/joint_states")
         probe.record(DiagnosticStatus, "/trial/status", latched_qos(10))
-        procs.node("sim_node", "mode:=lockstep")
-        argv = [sys.executable, "-m", "gripper_sim.nodes.grasp_controller", "--ros-args"]
-        argv += ["--params-file", str(PARAMS), "-r", f"/joint_commands:={RELAY}"]
-        procs.start("grasp_controller", argv)
-        probe.spin_until(
-            lambda: (
-                probe.node.count_subscribers("/joint_commands") > 0
-                and probe.node.count_publishers(RELAY) > 0
-                and probe.node.count_publishers("/grasp/outcome") > 0
-            ),
-            TIMEOUT,
-            "sim_node and grasp_controller",
-        )
-        probe.spin_for(1.0)  # let every endpoint match
+        relay = _relayed_nodes(procs, probe)
+        relay.drop = {0, 100}
         client = GraspClient(probe.node, executor=probe.executor)
         client.set_start(x, y)
-        plan["armed"] = True
+        relay.armed = True
         result = client.grasp_at(x, y, timeout=TIMEOUT)
         probe.spin_until(
             lambda: any(
@@ -340,13 +356,55 @@ def test_lost_commands_are_sent_again_and_the_trial_equals_simulate(
         s for s in statuses if s["trial_id"] == str(result.trial_id) and s["state"] == "ready"
     )
     start_ns = int(ready["trial_start_ns"])
-    assert dropped == [start_ns, start_ns + 100 * 1_000_000]
-    for ns in dropped:  # answered again, with the very same command
-        assert len(sent[ns]) >= 2 and len(set(sent[ns])) == 1, (ns, len(sent[ns]))
-    assert all(len(set(copies)) == 1 for copies in sent.values())
+    assert [ns for ns, _ in relay.dropped] == [start_ns, start_ns + 100 * 1_000_000]
+    for ns, _ in relay.dropped:  # answered again, with the very same command
+        copies = relay.sent[ns]
+        assert len(copies) >= 2 and len(set(copies)) == 1, (ns, len(copies))
+    assert all(len(set(copies)) == 1 for copies in relay.sent.values())
     by_stamp: dict[int, Any] = {}
     for raw in states:
         msg = deserialize_message(raw, JointState)
         by_stamp.setdefault(int(nanoseconds(msg.header.stamp)), msg)
     q = np.array([by_stamp[start_ns + k * 1_000_000].position for k in range(expected.steps + 1)])
     assert np.array_equal(q, expected.q), "joint positions are not bit-identical to simulate()"
+
+
+def test_a_lost_first_opening_command_is_sent_again(procs: NodeProcs, tmp_path: Path) -> None:
+    """After a lockstep grasp, ~/open's first command answers the trial's last state,
+    which the command that ended the trial had answered already. If it is lost, the sim
+    republishes that state while /grasp/phase says the controller opens, the controller
+    answers it with the same opening command, and the hand opens."""
+    x, y = 0.0, 0.12
+    probe = Probe(procs.domain_id, "open_probe")
+    try:
+        phases = probe.record(DiagnosticStatus, "/grasp/phase", latched_qos(10))
+        states = probe.record_raw(JointState, "/joint_states")
+        relay = _relayed_nodes(procs, probe)
+        result = GraspClient(probe.node, executor=probe.executor).grasp_at(x, y, timeout=TIMEOUT)
+        probe.spin_for(1.0)  # the trial's last state and its ending command are through
+        last_ns = max(
+            int(nanoseconds(deserialize_message(r, JointState).header.stamp)) for r in states
+        )
+        relay.drop, relay.armed = {0}, True  # the next new command: the first opening one
+        ok, why = probe.trigger("/grasp_controller/open")
+        assert ok, why
+        probe.spin_until(
+            lambda: any(
+                p.message == "open/open" and values_of(p)["state"] == "idle" for p in phases
+            ),
+            TIMEOUT,
+            "the hand to open",
+        )
+    finally:
+        probe.close()
+    for proc in procs.procs:
+        assert procs.stop(proc) == 0, procs.output(proc)
+    assert result.outcome == "enveloping"
+    ((ns, command),) = relay.dropped
+    assert ns == last_ns
+    opening = deserialize_message(command, JointState)
+    assert min(opening.velocity) < 0.0 and max(opening.velocity) <= 0.0
+    assert relay.sent[ns].count(command) >= 2, "the opening command was not sent again"
+    final = deserialize_message(states[-1], JointState)
+    q0 = GraspInputs(x_i=x, y_i=y).q_initial
+    assert max(abs(q - q_0) for q, q_0 in zip(final.position, q0, strict=True)) < 1e-6

@@ -328,6 +328,7 @@ class SimNode(Node):
             self._tick_pubs[m.contact_point_topic(body)] = point_pub
         self.create_subscription(JointState, m.JOINT_COMMANDS, self._on_command, qos, raw=True)
         self._phase_text = "no grasp_controller"
+        self._controller_opening = False  # its /grasp/phase says it opens the hand
         self.create_subscription(KeyValue, PROGRESS_TOPIC, self._on_recorder_progress, 100)
         self.create_subscription(DiagnosticStatus, m.GRASP_PHASE, self._on_phase, m.latched_qos(10))
         self._live: LiveView | None = None
@@ -597,6 +598,7 @@ class SimNode(Node):
         f1, f2 = values.get("finger_1", "?"), values.get("finger_2", "?")
         with self._lock:
             self._phase_text = live.phase_text(f1, f2)
+            self._controller_opening = values.get("state") == "opening"
             if self._sinks:
                 self._sink_log(m.GRASP_PHASE, serialize_message(msg))
 
@@ -808,8 +810,13 @@ class SimNode(Node):
         with self._lock:
             if self._mode == "lockstep":
                 self._lockstep_try()  # a recorder it waited for may have gone quiet
-            waiting = self._mode == "lockstep" and self._state != ENDED and not self._paused
-            unanswered = self._cmd_ns != self._published_ns
+            # After a trial, lockstep steps only while the controller opens the hand; its
+            # first opening command answers the trial's last state, which the command that
+            # ended the trial answered already without a step: that state waits again.
+            opening = self._state == ENDED and self._controller_opening
+            waiting = self._mode == "lockstep" and not self._paused
+            waiting = waiting and (self._state != ENDED or opening)
+            unanswered = self._cmd_ns != self._published_ns or (opening and self._cmd_used)
             if waiting and unanswered and time.monotonic() - self._published_wall > REPUBLISH_S:
                 self._publish_state()
 
