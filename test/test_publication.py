@@ -89,7 +89,8 @@ def test_unreadable_or_missing_files_give_no_value(tmp_path: Path) -> None:
 def test_choose_sets_the_variable_for_the_start_up_mode(
     monkeypatch: pytest.MonkeyPatch, args: list[str], expected: str
 ) -> None:
-    monkeypatch.delenv(publication.ENV, raising=False)
+    monkeypatch.setenv(publication.ENV, "")  # restored (to unset) after the test
+    monkeypatch.delenv(publication.ENV)
     assert choose_publication_mode(["sim_node", *args], "gripper_sim", "realtime") == expected
 
     assert os.environ[publication.ENV] == expected

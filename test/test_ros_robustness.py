@@ -113,14 +113,17 @@ def _values(msg: Any) -> dict[str, str]:
 
 def test_fast_trials_land_in_their_own_bags(procs: NodeProcs, tmp_path: Path) -> None:
     """Trials 25 ms apart, with what the middleware does under load: lost /trial_id (3, 8),
-    states delivered before their trial's announcement (5, 6, 12), every outcome three
-    trials late. Each trial's bag holds exactly its own messages."""
+    states delivered before their trial's announcement (5, 6, 12) whose /trial/status comes
+    0.3 s after their /trial_id (a CI run under load once filed such states by publish time
+    into the trial before), every outcome three trials late. Each trial's bag holds exactly
+    its own messages."""
     n, ticks = 30, 25
     skip = {3, 8}
     out = tmp_path / "bags"
     rec = _recorder(procs, out, "trial_grace:=60.0", "qos_depth:=100000")
     argv = [sys.executable, str(HELPERS / "trial_sim.py"), "--trials", str(n)]
     argv += ["--ticks", str(ticks), "--late", "3", "--skip-ids", "3,8", "--early", "5,6,12"]
+    argv += ["--status-delay", "0.3"]
     sim = procs.start("trial_sim", argv)
     assert procs.wait(sim) == 0, procs.output(sim)
     report = json.loads(procs.output(sim).strip().splitlines()[-1])

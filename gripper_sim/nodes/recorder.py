@@ -315,6 +315,7 @@ class Recorder(Node):
         self._grace = float(self._param("trial_grace"))
         self._started_ns = time.time_ns()  # statuses published before: history, no trial
         self._late: dict[int, int] = {}  # trial -> messages that came after its bag closed
+        self._starts_told = False  # a /trial/status has told a trial's first stamp
         self._refused: int | None = None  # the trial whose bag could not be created
         self._closed = False
         self._log_clock: Any = self.get_clock()  # a ROSClock: follows use_sim_time
@@ -604,6 +605,7 @@ class Recorder(Node):
                 first = last = -1
             if first >= 0:
                 known.start_stamp_ns = first
+                self._starts_told = True
             # published before the trial's first state: nothing of it was published before
             self._seen(known, source_ns, start=0 <= last < first)
         return trial
@@ -648,9 +650,14 @@ class Recorder(Node):
         known.last_seen_ns = max(known.last_seen_ns, source_ns)
 
     def _before(self, held: _Held, known: _Trial) -> bool | None:
-        """Whether `held` was published before trial `known` started (None: not known yet)."""
+        """Whether `held` was published before trial `known` started (None: not known yet).
+        Once the sim has told trial starts (/trial/status), a stamped message is judged by
+        its stamp only: its publish time can precede the trial's /trial_id, delivered
+        first, so it waits for that trial's status. Without statuses, publish times."""
         if held.stamp_ns is not None and known.start_stamp_ns is not None:
             return held.stamp_ns < known.start_stamp_ns
+        if held.stamp_ns is not None and self._starts_told:
+            return None
         source = held.source_ns
         if not source:
             return None

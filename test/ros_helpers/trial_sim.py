@@ -11,7 +11,8 @@ each trial's /grasp/outcome goes out `--late` trials later (the middleware has d
 outcomes that late), the last ones at the end. It can also imitate what the middleware
 does to the recorder: `--skip-ids 3,7` publishes no /trial_id for those trials (as if
 lost), `--early 5,9` publishes the first `--early-ticks` states of those trials before
-their /trial_id and status (as if the announcement were delivered after them).
+their /trial_id and status (as if the announcement were delivered after them), and
+`--status-delay S` holds those trials' ready status S seconds after their /trial_id.
 
 It waits until the recorder's subscriptions have matched, paces the ticks to `--rate` Hz,
 waits until every message is acknowledged and prints one JSON line {"trials": N, "ticks":
@@ -71,6 +72,12 @@ def main() -> int:
     p.add_argument("--skip-ids", default="", help="trials without /trial_id")
     p.add_argument("--early", default="", help="trials whose first states precede /trial_id")
     p.add_argument("--early-ticks", type=int, default=5)
+    p.add_argument(
+        "--status-delay",
+        type=float,
+        default=0.0,
+        help="s between an --early trial's /trial_id and its ready /trial/status",
+    )
     p.add_argument("--wait-timeout", type=float, default=60.0)
     args = p.parse_args()
     if not 0 < args.ticks < TRIAL_NS // DT_NS:
@@ -130,6 +137,9 @@ def _run(node: Node, args: argparse.Namespace) -> int:
         if trial not in skip:
             pubs["/trial_id"].publish(UInt32(data=trial))
             ids.append(trial)
+        if trial in early and args.status_delay > 0:
+            time.sleep(args.status_delay)  # the recorder knows the trial, not its start
+            next_t = time.monotonic()
         ready = {"trial_id": trial, "state": "ready", "trial_start_ns": start, "stamp_ns": last_ns}
         pubs["/trial/status"].publish(_status("gripper_sim: trial", ready))
         for i in range(args.ticks):
