@@ -398,6 +398,7 @@ def test_a_lost_first_opening_command_is_sent_again(procs: NodeProcs, tmp_path: 
             TIMEOUT,
             "the hand to open",
         )
+        probe.spin_for(0.5)  # the last state may come after the controller's phase
     finally:
         probe.close()
     for proc in procs.procs:
@@ -408,6 +409,9 @@ def test_a_lost_first_opening_command_is_sent_again(procs: NodeProcs, tmp_path: 
     opening = deserialize_message(command, JointState)
     assert min(opening.velocity) < 0.0 and max(opening.velocity) <= 0.0
     assert relay.sent[ns].count(command) >= 2, "the opening command was not sent again"
-    final = deserialize_message(states[-1], JointState)
+    final = max(
+        (deserialize_message(r, JointState) for r in states),
+        key=lambda msg: int(nanoseconds(msg.header.stamp)),
+    )
     q0 = GraspInputs(x_i=x, y_i=y).q_initial
     assert max(abs(q - q_0) for q, q_0 in zip(final.position, q0, strict=True)) < 1e-6
