@@ -26,29 +26,12 @@ from typing import Any
 
 import yaml
 
-from .spin import command_line_overrides
+from .spin import command_line_overrides, ros_flags
 
 __all__ = ["ENV", "startup_value", "publication_mode_for", "choose_publication_mode"]
 
 ENV = "RMW_FASTRTPS_PUBLICATION_MODE"
 _WILDCARDS = ("/**", "**")
-
-
-def _params_files(args: Sequence[str]) -> list[str]:
-    """The `--params-file` paths inside the `--ros-args` sections of `args`, in order."""
-    files: list[str] = []
-    inside = False
-    tokens = iter(args)
-    for token in tokens:
-        if token == "--ros-args":
-            inside = True
-        elif token == "--" and inside:
-            inside = False
-        elif inside and token == "--params-file":
-            path = next(tokens, None)
-            if path is not None:
-                files.append(path)
-    return files
 
 
 def _file_value(data: Any, node: str, name: str) -> Any:
@@ -81,7 +64,7 @@ def startup_value(args: Sequence[str], node: str, name: str) -> Any:
     if rules:
         return rules[-1].value
     value = None
-    for path in _params_files(args):
+    for path in (value for flag, value in ros_flags(args) if flag == "--params-file"):
         try:
             data = yaml.safe_load(Path(path).read_text())
         except (OSError, yaml.YAMLError):

@@ -58,6 +58,7 @@ __all__ = [
     "run_nodes",
     "Override",
     "command_line_overrides",
+    "ros_flags",
     "rcl_value",
     "remember_arguments",
     "check_override",
@@ -112,9 +113,12 @@ class Override:
         return self.node is None or self.node == node_name
 
 
-_ARG_FLAGS = frozenset(
-    {"-r", "--remap", "--params-file", "-e", "--enclave", "--log-level", "--log-config-file"}
-)
+_VALUE_FLAGS = frozenset(
+    {
+        "-p", "--param", "-r", "--remap", "--params-file", "-e", "--enclave", "--log-level",
+        "--log-config-file",
+    }
+)  # fmt: skip
 _TRUE = frozenset(["Y", "y", "yes", "Yes", "YES", "true", "True", "TRUE", "on", "On", "ON"])
 _FALSE = frozenset(["N", "n", "no", "No", "NO", "false", "False", "FALSE", "off", "Off", "OFF"])
 _YAML_SPECIAL = {f"{sign}.{word}": math.inf for sign in ("", "+") for word in ("inf", "Inf", "INF")}
@@ -192,9 +196,10 @@ def rcl_value(text: str) -> Any:
     return None
 
 
-def command_line_overrides(args: Sequence[str]) -> list[Override]:
-    """Every `-p`/`--param` rule inside the `--ros-args` sections of `args`, in order."""
-    out: list[Override] = []
+def ros_flags(args: Sequence[str]) -> list[tuple[str, str]]:
+    """(flag, value) of every flag that takes a value (`-p`, `--params-file`, `-r`, ...)
+    inside the `--ros-args` sections of `args`, in order."""
+    out: list[tuple[str, str]] = []
     inside = False
     tokens = iter(args)
     for token in tokens:
@@ -204,15 +209,22 @@ def command_line_overrides(args: Sequence[str]) -> list[Override]:
             continue
         elif token == "--":
             inside = False
-        elif token in ("-p", "--param"):
-            rule = next(tokens, "")
-            target, sep, text = rule.partition(":=")
-            if not sep:
-                continue
-            node, colon, name = target.rpartition(":")
-            out.append(Override(node if colon else None, name, text, rcl_value(text)))
-        elif token in _ARG_FLAGS:
-            next(tokens, None)
+        elif token in _VALUE_FLAGS:
+            value = next(tokens, None)
+            if value is not None:
+                out.append((token, value))
+    return out
+
+
+def command_line_overrides(args: Sequence[str]) -> list[Override]:
+    """Every `-p`/`--param` rule inside the `--ros-args` sections of `args`, in order."""
+    out: list[Override] = []
+    for flag, rule in ros_flags(args):
+        target, sep, text = rule.partition(":=")
+        if flag not in ("-p", "--param") or not sep:
+            continue
+        node, colon, name = target.rpartition(":")
+        out.append(Override(node if colon else None, name, text, rcl_value(text)))
     return out
 
 
