@@ -14,8 +14,9 @@ refused call) or `InputError` (the sim refused the start position).
 A request without an answer after `resend_after` s is sent again: right after discovery
 a DDS server can drop its response because its response writer has not matched this
 client's reader yet (rmw_fastrtps waits 100 ms for that, less than discovery takes on a
-loaded machine). Setting the start and resetting are safe to repeat; start_grasp is
-repeated only while the controller's /grasp/phase does not show the trial running.
+loaded machine). Setting the start is safe to repeat; a reset is repeated only while the
+sim's /trial/status shows no new trial, start_grasp only while the controller's
+/grasp/phase shows no grasp of the trial.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from .errors import InputError, RosError
-from .nodes.messages import GRASP_OUTCOME, GRASP_PHASE, latched_qos, values_of
+from .nodes.messages import GRASP_OUTCOME, GRASP_PHASE, TRIAL_STATUS, latched_qos, values_of
 
 __all__ = ["GraspResult", "GraspClient"]
 
@@ -106,12 +107,16 @@ class GraspClient:
         self._outcomes: dict[int, GraspResult] = {}
         self._seen: tuple[int, str] = (0, "")  # (sim trial, sim state) the controller saw
         self._driving = 0  # the latest trial the controller has reported grasping
+        self._sim_trial = 0  # the latest trial the sim's /trial/status has reported
         self._subs = [
             node.create_subscription(
                 DiagnosticStatus, GRASP_OUTCOME, self._on_outcome, latched_qos(10)
             ),
             node.create_subscription(
                 DiagnosticStatus, GRASP_PHASE, self._on_phase, latched_qos(10)
+            ),
+            node.create_subscription(
+                DiagnosticStatus, TRIAL_STATUS, self._on_status, latched_qos(10)
             ),
         ]
 
@@ -123,6 +128,11 @@ class GraspClient:
             self._node.get_logger().warning(f"ignoring a malformed {GRASP_OUTCOME}")
             return
         self._outcomes[result.trial_id] = result
+
+    def _on_status(self, msg: DiagnosticStatus) -> None:
+        trial = values_of(msg).get("trial_id", "")
+        if trial.isdigit():
+            self._sim_trial = max(self._sim_trial, int(trial))
 
     def _on_phase(self, msg: DiagnosticStatus) -> None:
         v = values_of(msg)
@@ -182,12 +192,6 @@ class GraspClient:
             raise RosError(f"{name} failed: {exc}")
         return first.result(), len(futures)
 
-    def _trigger(self, client: Any, deadline: float) -> str:
-        response, _ = self._call(client, Trigger.Request(), deadline)
-        if not response.success:
-            raise RosError(f"{client.srv_name} refused: {response.message}")
-        return str(response.message)
-
     def _start_grasp(self, trial: int, deadline: float) -> int:
         """start_grasp for `trial` or later, repeated while the controller reports no such
         grasp; returns the trial the controller grasps."""
@@ -225,8 +229,20 @@ class GraspClient:
             raise InputError("x_i, y_i", (x, y), response.result.reason)
 
     def reset(self, timeout: float = 10.0) -> int:
-        """A new trial on the sim; returns its id."""
-        message = self._trigger(self._reset, time.monotonic() + timeout)
+        """A new trial on the sim; returns its id. Sent again only while /trial/status
+        (latched: the sim's current trial is known first) shows no newer trial, so a reset
+        whose answer was lost is not repeated."""
+        deadline = time.monotonic() + timeout
+        self._spin_until(lambda: self._sim_trial > 0, deadline, f"{TRIAL_STATUS} of the sim")
+        before = self._sim_trial
+        response, _ = self._call(
+            self._reset, Trigger.Request(), deadline, lambda: self._sim_trial > before
+        )
+        if response is None:  # the new trial's status came, its answer did not
+            return self._sim_trial
+        if not response.success:
+            raise RosError(f"{self._reset.srv_name} refused: {response.message}")
+        message = str(response.message)
         match = _TRIAL.match(message)
         if match is None:
             raise RosError(f"{self._reset.srv_name} answered {message!r}: no trial id")

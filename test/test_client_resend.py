@@ -99,6 +99,7 @@ def client() -> Iterator[GraspClient]:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     grasp = GraspClient(node, executor=executor, resend_after=RESEND_S)
+    grasp._on_status(_status(trial_id="6", state="ended"))  # the sim's latched status
     try:
         yield grasp
     finally:
@@ -108,18 +109,25 @@ def client() -> Iterator[GraspClient]:
         rclpy.try_shutdown(context=context)
 
 
-def _install(client: GraspClient, start: FakeService, lost_resets: int = 1) -> dict[str, Any]:
-    """Stand-ins for the three services: set_start answers, reset loses its first
-    `lost_resets` answers (the controller sees trial 7 once a reset got through)."""
+def _install(
+    client: GraspClient, start: FakeService, lost_resets: int = 1, lost_answers: int = 0
+) -> dict[str, Any]:
+    """Stand-ins for the three services: set_start answers; reset loses its first
+    `lost_resets` requests on the way, then runs (trial 7: its /trial/status, the
+    controller's phase) but loses `lost_answers` answers."""
     params = FakeService("/gripper_sim/set_parameters_atomically", _params_ok)
 
+    def reset_effect(n: int) -> None:
+        if n >= lost_resets:
+            client._on_status(_status(trial_id="7", state="ready"))
+            client._on_phase(_status(state="idle", sim_trial_id="7", sim_state="ready"))
+
     def reset_answer(n: int) -> Any:
-        if n < lost_resets:
+        if n < lost_resets + lost_answers:
             return None
-        client._on_phase(_status(state="idle", sim_trial_id="7", sim_state="ready"))
         return _trigger(True, "trial 7 ready: object at x=0.0 y=0.12 m")
 
-    reset = FakeService("/gripper_sim/reset", reset_answer)
+    reset = FakeService("/gripper_sim/reset", reset_answer, reset_effect)
     client._params, client._reset, client._start = params, reset, start  # type: ignore[assignment]
     return {"params": params, "reset": reset, "start": start}
 
@@ -138,6 +146,23 @@ def test_lost_answers_of_set_start_and_reset_are_requested_again(client: GraspCl
     assert result.trial_id == 7
     assert (lost_params.sent, fakes["reset"].sent, fakes["start"].sent) == (2, 2, 1)
     assert len(lost_params.abandoned) == 1 and len(fakes["reset"].abandoned) == 1
+
+
+def test_a_reset_that_ran_but_whose_answer_was_lost_is_not_sent_again(
+    client: GraspClient,
+) -> None:
+    """A second reset would make another, empty trial: the new trial's /trial/status
+    tells the client the first one ran."""
+
+    def start_answer(n: int) -> Any:
+        client._on_outcome(_outcome(7))
+        return _trigger(True, "grasping trial 7")
+
+    fakes = _install(
+        client, FakeService("/grasp_controller/start_grasp", start_answer), 0, lost_answers=5
+    )
+    assert client.grasp_at(0.0, 0.12, timeout=20.0).trial_id == 7
+    assert fakes["reset"].sent == 1
 
 
 def test_a_start_whose_answer_is_lost_but_whose_grasp_runs_is_not_sent_again(

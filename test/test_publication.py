@@ -19,51 +19,78 @@ def _file(tmp_path: Path, name: str, text: str) -> str:
     return str(path)
 
 
-def test_command_line_rules_win_and_the_last_one_counts(tmp_path: Path) -> None:
-    f = _file(tmp_path, "p.yaml", "gripper_sim:\n  ros__parameters:\n    mode: realtime\n")
-    args = ["sim_node", "--ros-args", "--params-file", f, "-p", "mode:=lockstep"]
-    assert startup_value(args, "gripper_sim", "mode") == "lockstep"
-    args += ["-p", "gripper_sim:mode:=realtime"]
-    assert startup_value(args, "gripper_sim", "mode") == "realtime"
-    assert startup_value([*args, "-p", "other:mode:=lockstep"], "gripper_sim", "mode") == (
-        "realtime"
-    )
-    # outside --ros-args a "-p" is the program's own argument
+NODE_FILE = "gripper_sim:\n  ros__parameters:\n    mode: {}\n"
+WILD_FILE = "/**:\n  ros__parameters:\n    mode: {}\n"
+LAB_FILE = "lab:\n  gripper_sim:\n    ros__parameters:\n      mode: lockstep\n"
+
+#: Command lines (a params file given by its text as `F:<yaml>`) and the start-up `mode`
+#: they give node gripper_sim; test_startup_value_equals_rclpy checks each against rclpy.
+CASES: list[tuple[list[str], str | None]] = [
+    ([], None),
+    (["-p", "mode:=lockstep"], "lockstep"),
+    (["-p", "gripper_sim:mode:=lockstep"], "lockstep"),
+    (["-p", "other:mode:=lockstep"], None),
+    (["-p", "mode:=lockstep", "-p", "mode:=realtime"], "realtime"),
+    (["--params-file", "F:" + NODE_FILE.format("lockstep")], "lockstep"),
+    (["--params-file", "F:" + WILD_FILE.format("lockstep")], "lockstep"),
+    (["--params-file", "F:/" + NODE_FILE.format("lockstep")], "lockstep"),
+    # a later value replaces an earlier one inside its entry: command-line order
+    (["-p", "mode:=lockstep", "--params-file", "F:" + WILD_FILE.format("realtime")], "realtime"),
+    (["--params-file", "F:" + WILD_FILE.format("realtime"), "-p", "mode:=lockstep"], "lockstep"),
+    # entries apply in the order they were first created: a wildcard made later wins
+    (["--params-file", "F:" + NODE_FILE.format("realtime"), "-p", "mode:=lockstep"], "lockstep"),
+    (["-p", "mode:=lockstep", "--params-file", "F:" + NODE_FILE.format("realtime")], "realtime"),
+    (["--params-file", "F:" + NODE_FILE.format("lockstep") + WILD_FILE.format("realtime")],
+     "realtime"),
+    (["--params-file", "F:" + WILD_FILE.format("realtime") + NODE_FILE.format("lockstep")],
+     "lockstep"),
+    # namespaces: /lab/gripper_sim is another node than /gripper_sim
+    (["--params-file", "F:" + LAB_FILE], None),
+    (["--params-file", "F:/lab/" + NODE_FILE.format("lockstep")], None),
+    (["-r", "__ns:=/lab", "--params-file", "F:" + LAB_FILE], "lockstep"),
+    # a renamed node (launch's name=) reads its new name's entry
+    (["-r", "__node:=sim", "-p", "sim:mode:=lockstep"], "lockstep"),
+    (["-r", "__node:=sim", "-p", "gripper_sim:mode:=lockstep"], None),
+    (["-r", "gripper_sim:__node:=sim", "-p", "sim:mode:=lockstep"], "lockstep"),
+]  # fmt: skip
+
+
+def _argv(tmp_path: Path, ros_args: list[str]) -> list[str]:
+    argv = ["sim_node", "--ros-args"]
+    for k, a in enumerate(ros_args):
+        argv.append(_file(tmp_path, f"p{k}.yaml", a[2:]) if a.startswith("F:") else a)
+    return argv
+
+
+@pytest.mark.parametrize(("ros_args", "expected"), CASES)
+def test_startup_value(tmp_path: Path, ros_args: list[str], expected: str | None) -> None:
+    assert startup_value(_argv(tmp_path, ros_args), "gripper_sim", "mode") == expected
+
+
+@pytest.mark.ros
+def test_startup_value_equals_rclpy(tmp_path: Path) -> None:
+    """For each command line of CASES, what rclpy declares is what startup_value says."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from ros_helpers.graph import domain
+
+    for ros_args, _ in CASES:
+        argv = _argv(tmp_path, ros_args)
+        context = Context()
+        rclpy.init(args=argv, context=context, domain_id=domain(87))
+        try:
+            node = Node("gripper_sim", context=context)
+            declared = node.declare_parameter("mode", "unset").value
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+        got = startup_value(argv, "gripper_sim", "mode")
+        assert (got if got is not None else "unset") == declared, (ros_args, got, declared)
+
+
+def test_a_p_outside_ros_args_is_the_programs_own() -> None:
     assert startup_value(["sim_node", "-p", "mode:=lockstep"], "gripper_sim", "mode") is None
-
-
-@pytest.mark.parametrize(
-    "text",
-    [
-        "gripper_sim:\n  ros__parameters:\n    mode: lockstep\n",
-        "/gripper_sim:\n  ros__parameters:\n    mode: lockstep\n",
-        "/**:\n  ros__parameters:\n    mode: lockstep\n",
-        "lab:\n  gripper_sim:\n    ros__parameters:\n      mode: lockstep\n",
-        "/lab/gripper_sim:\n  ros__parameters:\n    mode: lockstep\n",
-        # the node's own entry wins over a wildcard, in either order
-        "/**:\n  ros__parameters:\n    mode: realtime\n"
-        "gripper_sim:\n  ros__parameters:\n    mode: lockstep\n",
-        "gripper_sim:\n  ros__parameters:\n    mode: lockstep\n"
-        "/**:\n  ros__parameters:\n    mode: realtime\n",
-    ],
-)
-def test_params_file_spellings(tmp_path: Path, text: str) -> None:
-    args = ["--ros-args", "--params-file", _file(tmp_path, "p.yaml", text)]
-    assert startup_value(args, "gripper_sim", "mode") == "lockstep"
-
-
-def test_later_files_override_earlier_ones_and_other_nodes_do_not_count(tmp_path: Path) -> None:
-    a = _file(tmp_path, "a.yaml", "gripper_sim:\n  ros__parameters:\n    mode: lockstep\n")
-    b = _file(tmp_path, "b.yaml", "recorder:\n  ros__parameters:\n    mode: realtime\n")
-    c = _file(tmp_path, "c.yaml", "gripper_sim:\n  ros__parameters:\n    mode: realtime\n")
-    assert (
-        startup_value(["--ros-args", "--params-file", a, "--params-file", b], "gripper_sim", "mode")
-        == "lockstep"
-    )
-    assert (
-        startup_value(["--ros-args", "--params-file", a, "--params-file", c], "gripper_sim", "mode")
-        == "realtime"
-    )
 
 
 def test_the_shipped_params_file_starts_in_real_time() -> None:
@@ -92,7 +119,6 @@ def test_choose_sets_the_variable_for_the_start_up_mode(
     monkeypatch.setenv(publication.ENV, "")  # restored (to unset) after the test
     monkeypatch.delenv(publication.ENV)
     assert choose_publication_mode(["sim_node", *args], "gripper_sim", "realtime") == expected
-
     assert os.environ[publication.ENV] == expected
 
 

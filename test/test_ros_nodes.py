@@ -260,10 +260,13 @@ def test_runtime_bad_parameters_are_refused(graph: Graph) -> None:
         ({"first_contact": "soft"}, "first_contact"),
         ({"mode": "fast"}, "mode"),
         ({"real_time_factor": 1000.0}, "real_time_factor"),
+        ({"recorder_window": 5}, "recorder_window"),  # 0 or 20..100000
     ]
     for values, field in cases:
         ((ok, reason),) = probe.set_params(SIM, values)
         assert not ok and field in reason, (values, reason)
+    ((ok, reason),) = probe.set_params(SIM, {"recorder_window": 5})
+    assert "0 (never wait) or 20..100000" in reason, reason
     ok, reason = probe.set_params_atomically(SIM, {"x_i": 0.5, "y_i": 0.1})
     assert not ok and "x_i, y_i" in reason and "workspace" in reason, reason
     ok, reason = probe.set_params_atomically(SIM, {"x_i": 0.0, "y_i": 0.0})

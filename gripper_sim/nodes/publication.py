@@ -11,8 +11,8 @@ so there synchronous is better.
 
 Fast DDS reads RMW_FASTRTPS_PUBLICATION_MODE once, when the process's participant is
 created (with its first node), before any parameter can be read. `startup_value` reads
-the start-up value of a parameter from the command line instead: the last `-p` rule for
-it, else the last `--params-file` that sets it. `choose_publication_mode` sets the
+the start-up value of a parameter from the command line instead, merging `-p` rules and
+`--params-file`s the way rcl and rclpy do. `choose_publication_mode` sets the
 variable for the start-up `mode` unless the user has set it.
 """
 
@@ -28,51 +28,90 @@ import yaml
 
 from .spin import command_line_overrides, ros_flags
 
-__all__ = ["ENV", "startup_value", "publication_mode_for", "choose_publication_mode"]
+__all__ = [
+    "ENV",
+    "full_name",
+    "startup_value",
+    "publication_mode_for",
+    "choose_publication_mode",
+]
 
 ENV = "RMW_FASTRTPS_PUBLICATION_MODE"
-_WILDCARDS = ("/**", "**")
+WILDCARD = "/**"
 
 
-def _file_value(data: Any, node: str, name: str) -> Any:
-    """`name` from a params-file mapping for node `node` (its name, /name, a namespaced
-    key ending in /name, or a wildcard); the node's own entry wins over a wildcard."""
+def _key(name: str) -> str:
+    """A node entry's key as rcl stores it: a fully qualified name (or the wildcard)."""
+    name = name.strip()
+    return WILDCARD if name in ("/**", "**") else "/" + name.strip("/")
+
+
+def full_name(args: Sequence[str], node: str) -> str:
+    """The fully qualified name node `node` gets from the `-r __node:=` / `-r __ns:=`
+    remaps of `args` (also `node:__node:=`)."""
+    name, ns = node, "/"
+    for flag, rule in ros_flags(args):
+        target, sep, value = rule.partition(":=")
+        if flag not in ("-r", "--remap") or not sep:
+            continue
+        owner, colon, key = target.rpartition(":")
+        if colon and owner != node:
+            continue
+        if key == "__node":
+            name = value
+        elif key == "__ns":
+            ns = value
+    ns = ns.strip("/")
+    return f"/{ns}/{name}" if ns else f"/{name}"
+
+
+def _file_entries(data: Any, prefix: str = "") -> list[tuple[str, dict[str, Any]]]:
+    """(node key, parameters) of a params file, in file order; namespaces nest."""
+    out: list[tuple[str, dict[str, Any]]] = []
     if not isinstance(data, dict):
-        return None
-    found, wild = None, None
+        return out
     for key, section in data.items():
         if not isinstance(section, dict):
             continue
-        key = str(key)
+        path = f"{prefix}/{str(key).strip('/')}" if prefix else str(key)
         params = section.get("ros__parameters")
-        if isinstance(params, dict) and name in params:
-            if key in _WILDCARDS:
-                wild = params[name]
-            elif key.rstrip("/").rsplit("/", 1)[-1] == node:
-                found = params[name]
-        else:  # a namespace level: {ns: {node: {ros__parameters: ...}}}
-            nested = _file_value(section, node, name)
-            if nested is not None:
-                found = nested
-    return found if found is not None else wild
+        if isinstance(params, dict):
+            out.append((_key(path), params))
+        else:
+            out.extend(_file_entries(section, path))
+    return out
 
 
 def startup_value(args: Sequence[str], node: str, name: str) -> Any:
     """The value parameter `name` of node `node` starts with, from the command line `args`
-    (-p rules first, then params files); None if neither sets it or a file is unreadable."""
-    rules = [o for o in command_line_overrides(args) if o.name == name and o.applies_to(node)]
-    if rules:
-        return rules[-1].value
-    value = None
-    for path in (value for flag, value in ros_flags(args) if flag == "--params-file"):
-        try:
-            data = yaml.safe_load(Path(path).read_text())
-        except (OSError, yaml.YAMLError):
-            return None
-        found = _file_value(data, node, name)
-        if found is not None:
-            value = found
-    return value
+    (None: not set there, or a params file cannot be read), merged as rcl and rclpy do:
+    `-p` rules (node-less ones in the wildcard entry `/**`) and params files fill one
+    table of node entries in command-line order, a later value replacing an earlier one
+    inside its entry; the node then applies the entries that match it (`/**` and its
+    fully qualified name, after remaps) in the order they were first created. Other
+    wildcard patterns than `/**` are not matched."""
+    entries: dict[str, dict[str, Any]] = {}
+    rules = iter(command_line_overrides(args))
+    for flag, value in ros_flags(args):
+        if flag in ("-p", "--param"):
+            if ":=" not in value:
+                continue
+            rule = next(rules)
+            entry = entries.setdefault(_key(rule.node or WILDCARD), {})
+            entry[rule.name] = rule.value
+        elif flag == "--params-file":
+            try:
+                data = yaml.safe_load(Path(value).read_text())
+            except (OSError, yaml.YAMLError):
+                return None
+            for key, params in _file_entries(data):
+                entries.setdefault(key, {}).update(params)
+    me = full_name(args, node)
+    found = None
+    for key, params in entries.items():
+        if key in (WILDCARD, me) and name in params:
+            found = params[name]
+    return found
 
 
 def publication_mode_for(mode: Any) -> str:

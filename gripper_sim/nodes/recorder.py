@@ -34,11 +34,12 @@ is certain, i.e. once a later trial's start is known or the simulator has report
 `trial_grace` s after it arrived; a trial's bag is closed `trial_grace` s after a later
 trial became known (and every message received until then is written).
 
-Lockstep flow control: every PROGRESS_EVERY_NS of sim time the recorder announces on the
-hidden topic /_recorder_progress (diagnostic_msgs/KeyValue: its node name, the sim-time
-stamp of the newest /joint_states it has taken), and a lockstep sim_node waits whenever it
-would get more than `recorder_window` ticks ahead (nodes/recorder_gate.py): a recorder that
-takes every topic it records loses nothing however fast lockstep could go.
+Lockstep flow control: every PROGRESS_EVERY (10) /joint_states taken, and at the latest
+0.1 s after taking one, the recorder announces on the hidden topic /_recorder_progress
+(diagnostic_msgs/KeyValue: its node name, the sim-time stamp of the newest /joint_states
+it has taken), and a lockstep sim_node waits whenever it would get more than
+`recorder_window` ticks ahead (nodes/recorder_gate.py): a recorder that takes every topic
+it records loses nothing however fast lockstep could go.
 
 Exit status: 0 after SIGINT/SIGTERM (every bag closed, metadata.yaml written), 2 for an
 invalid parameter or a bag directory that exists already (never overwritten), 1 when a bag
@@ -82,7 +83,7 @@ from rosbags.interfaces import Nodetype, Qos
 
 from ..errors import InputError
 from .bag_file import BagError, BagExistsError, BagFile, definition, to_bag_qos, typestore
-from .recorder_gate import PROGRESS_EVERY_NS, PROGRESS_TOPIC
+from .recorder_gate import PROGRESS_TOPIC, Announcer
 from .scene import TF_TOPIC, TF_TYPE
 from .spin import check_overrides, declare_typed, parameter_error_line, remember_arguments
 from .tf_synth import SOURCE_TOPICS as TF_SOURCES
@@ -336,7 +337,7 @@ class Recorder(Node):
         #: Lockstep flow control (nodes/recorder_gate.py): what this recorder has taken.
         self._progress_pub = self.create_publisher(KeyValue, PROGRESS_TOPIC, 10)
         self._full_name = self.get_fully_qualified_name()
-        self._announced_ns = -PROGRESS_EVERY_NS
+        self._progress = Announcer()
 
         if self.split == "session":
             self._session = self._open_bag(self.output / self.bag_name, None)
@@ -527,20 +528,20 @@ class Recorder(Node):
             except Exception:  # destroyed meanwhile (topics changed): the next spin skips it
                 pass
             if announce:
-                self._announce(last)
+                self._announce(last, n)
             release(2 * n + 64)  # write held messages whose trial is now certain
 
         return callback
 
-    def _announce(self, joint_states: bytes) -> None:
-        """Tell a lockstep sim how far this recorder has taken /joint_states (every
-        PROGRESS_EVERY_NS of sim time, and whenever sim time goes back: a new sim)."""
+    def _announce(self, joint_states: bytes, taken: int) -> None:
+        """Tell a lockstep sim how far this recorder has taken /joint_states (Announcer)."""
         stamp = _stamp_ns(joint_states, 4)
-        if stamp is None:
-            return
-        if stamp - self._announced_ns >= PROGRESS_EVERY_NS or stamp < self._announced_ns:
-            self._announced_ns = stamp
-            self._progress_pub.publish(KeyValue(key=self._full_name, value=str(stamp)))
+        if stamp is not None and self._progress.took(stamp, taken):
+            self._publish_progress()
+
+    def _publish_progress(self) -> None:
+        stamp = self._progress.announced()
+        self._progress_pub.publish(KeyValue(key=self._full_name, value=str(stamp)))
 
     def _record(self, topic: _Topic, data: bytes, source_ns: int, received: float) -> None:
         if self._closed:
@@ -745,6 +746,8 @@ class Recorder(Node):
         trial has been known for `trial_grace` s and everything received until then is
         written."""
         self._release(RELEASE_BATCH)
+        if self._progress.due():  # fewer than PROGRESS_EVERY since the last announcement
+            self._publish_progress()
         now = time.monotonic()
         oldest = self._held[0].received if self._held else now
         for trial in self._order:

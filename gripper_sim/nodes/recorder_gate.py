@@ -6,8 +6,10 @@ A recorder node takes messages from DDS, whose writers and readers keep the last
 against a recorder that handles ~1,600 ticks/s of every topic), and once its lag passes
 the depth the oldest messages are overwritten: lost from the bag. So every recorder
 announces, on PROGRESS_TOPIC, the sim-time stamp of the newest /joint_states it has taken
-(every PROGRESS_EVERY_NS of sim time), and sim_node in lockstep steps a tick only while
-every recorder it has heard from is at most `recorder_window` ticks behind.
+(every PROGRESS_EVERY of them, and at the latest 0.1 s after taking one), and sim_node in
+lockstep steps a tick only while every recorder it has heard from is at most
+`recorder_window` ticks behind. A window of at least MIN_WINDOW (twice PROGRESS_EVERY)
+ticks cannot stall: the recorder announces again before the sim has to wait for it.
 
 A recorder that has said nothing new for STALE_S while the sim waits for it (killed,
 or stopped recording) no longer holds the sim back; it counts again once it speaks.
@@ -18,13 +20,55 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["PROGRESS_TOPIC", "PROGRESS_EVERY_NS", "STALE_S", "RecorderGate"]
+__all__ = [
+    "PROGRESS_TOPIC",
+    "PROGRESS_EVERY",
+    "MIN_WINDOW",
+    "STALE_S",
+    "window_error",
+    "Announcer",
+    "RecorderGate",
+]
 
 #: Hidden topic (not recorded, not listed by default) of diagnostic_msgs/KeyValue:
 #: key = the recorder's fully qualified node name, value = sim-time ns (decimal).
 PROGRESS_TOPIC = "/_recorder_progress"
-PROGRESS_EVERY_NS = 20_000_000  # sim time between two announcements of one recorder
-STALE_S = 2.0  # s without news while the sim waits: the recorder is ignored
+PROGRESS_EVERY = 10  # /joint_states taken between two announcements of one recorder
+MIN_WINDOW = 2 * PROGRESS_EVERY  # ticks: the smallest recorder_window but 0 (off)
+STALE_S = 5.0  # s without news while the sim waits: the recorder is ignored
+
+
+def window_error(window: int) -> str | None:
+    """Why `recorder_window` = `window` is not allowed (None: it is)."""
+    if window == 0 or MIN_WINDOW <= window <= 100_000:
+        return None
+    return f"must be 0 (never wait) or {MIN_WINDOW}..100000 ticks"
+
+
+@dataclass
+class Announcer:
+    """The recorder's side: when to announce the newest /joint_states stamp taken."""
+
+    taken_ns: int = -1  # the newest stamp taken
+    announced_ns: int = -1  # the stamp announced last
+    unannounced: int = 0  # states taken since then
+
+    def took(self, stamp_ns: int, n: int = 1) -> bool:
+        """`n` states taken, the newest stamped `stamp_ns`: True if that is to be announced
+        now (every PROGRESS_EVERY states, and at once when sim time goes back: a new sim)."""
+        back = stamp_ns < self.taken_ns
+        self.taken_ns = stamp_ns
+        self.unannounced += n
+        return back or self.unannounced >= PROGRESS_EVERY
+
+    def due(self) -> bool:
+        """True if something taken has not been announced yet (the recorder's 0.1 s timer)."""
+        return self.taken_ns != self.announced_ns
+
+    def announced(self) -> int:
+        """Mark the newest stamp as announced; it is returned for the message."""
+        self.announced_ns, self.unannounced = self.taken_ns, 0
+        return self.taken_ns
 
 
 @dataclass

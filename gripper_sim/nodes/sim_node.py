@@ -49,7 +49,7 @@ from .live_view import LiveView
 from .pacing import TickLog, middleware_threads, period_stats, set_priority, sleep_until
 from .publication import ENV as PUBLICATION_ENV
 from .publication import choose_publication_mode, publication_mode_for
-from .recorder_gate import PROGRESS_TOPIC, STALE_S, RecorderGate
+from .recorder_gate import PROGRESS_TOPIC, STALE_S, RecorderGate, window_error
 from .ros_params import (
     FIELDS,
     START_FIELDS,
@@ -176,7 +176,8 @@ NODE_PARAMETERS: tuple[tuple[str, Any, ParameterDescriptor], ...] = (
         ParameterDescriptor(
             description="lockstep: step at most this many ticks ahead of the slowest "
             "recorder node (it announces what it has taken on /_recorder_progress), so "
-            "its DDS queues (qos_depth, 1000) never overflow; 0: never wait",
+            "its DDS queues (qos_depth, 1000) never overflow; 0: never wait, else at "
+            "least 20",
             integer_range=_int_range(0, 100_000),
         ),
     ),
@@ -291,6 +292,9 @@ class SimNode(Node):
         self._ticks = TickLog()
         self._recorders = RecorderGate()
         self._recorder_window = int(self._param("recorder_window"))
+        reason = window_error(self._recorder_window)
+        if reason is not None:
+            raise InputError("recorder_window", self._recorder_window, reason)
 
         qos = m.DATA_QOS
         self._clock_pub = self.create_publisher(Clock, m.CLOCK, qos)
@@ -372,6 +376,19 @@ class SimNode(Node):
             f"at ({self._trial_inputs.x_i}, {self._trial_inputs.y_i}); "
             f"{PUBLICATION_ENV}={os.environ.get(PUBLICATION_ENV, '(unset)')}"
         )
+        self._check_publication_mode()
+
+    def _check_publication_mode(self) -> None:
+        """Say so when the publication mode (fixed when the process started) does not suit
+        the current mode (a mode change, or a variable set by the user)."""
+        suits = publication_mode_for(self._mode)
+        current = os.environ.get(PUBLICATION_ENV) or "SYNCHRONOUS"  # Jazzy's default
+        if current != suits:
+            self.get_logger().info(
+                f"publishing is {current} (fixed at start-up); mode {self._mode} runs best "
+                f"with {PUBLICATION_ENV}={suits}: start sim_node with -p mode:={self._mode} "
+                "and without that variable set"
+            )
 
     def _warm_up(self) -> None:
         """Load (or compile) every kernel a tick calls now, before gc.freeze() in
@@ -426,6 +443,11 @@ class SimNode(Node):
                         successful=False,
                         reason=f"mode = {p.value!r}: must be 'realtime' or 'lockstep'",
                     )
+                if p.name == "recorder_window" and window_error(int(p.value)) is not None:
+                    return SetParametersResult(
+                        successful=False,
+                        reason=f"recorder_window = {p.value!r}: {window_error(int(p.value))}",
+                    )
                 if p.name == "contact_topics" and p.value not in CONTACT_TOPICS:
                     return SetParametersResult(
                         successful=False,
@@ -457,13 +479,7 @@ class SimNode(Node):
             self._executor_priority()  # this callback runs in the executor's thread
             self._ticks.gap()
             self.get_logger().info(f"mode {self._mode}")
-            suits = publication_mode_for(self._mode)
-            if os.environ.get(PUBLICATION_ENV, suits) != suits:
-                self.get_logger().info(
-                    f"publishing stays {os.environ[PUBLICATION_ENV]} (fixed at start-up); "
-                    f"mode {self._mode} runs best with {PUBLICATION_ENV}={suits}: start "
-                    f"sim_node with -p mode:={self._mode} for that"
-                )
+            self._check_publication_mode()
             self._publish_status()
             if self._mode == "lockstep":
                 self._lockstep_try()
@@ -814,6 +830,8 @@ class SimNode(Node):
             # first opening command answers the trial's last state, which the command that
             # ended the trial answered already without a step: that state waits again.
             opening = self._state == ENDED and self._controller_opening
+            if opening and self.count_publishers(m.JOINT_COMMANDS) == 0:
+                opening = False  # the controller is gone: no one to answer
             waiting = self._mode == "lockstep" and not self._paused
             waiting = waiting and (self._state != ENDED or opening)
             unanswered = self._cmd_ns != self._published_ns or (opening and self._cmd_used)
