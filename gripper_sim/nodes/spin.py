@@ -81,6 +81,7 @@ class _Stop:
     def __init__(self) -> None:
         self.requested = threading.Event()
         self.graceful = False  # False while the nodes are built: a signal aborts that
+        self.aborted_build = False  # a signal came while the nodes were being built
         self._old: dict[int, Any] = {}
 
     def __enter__(self) -> _Stop:
@@ -95,6 +96,7 @@ class _Stop:
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         self.requested.set()
         if not self.graceful:
+            self.aborted_build = True
             raise KeyboardInterrupt
 
 
@@ -491,6 +493,13 @@ def run_nodes(
         except ParameterException as exc:  # a node parameter of the wrong type
             logger.fatal(parameter_error_line(exc))
             status = EXIT_BAD_INPUT
+        except Exception:
+            # The KeyboardInterrupt of a signal during the build can be swallowed where it
+            # lands (a ctypes callback of numba's compiler prints "Exception ignored") and
+            # resurface as another error of that code: the start-up was still aborted.
+            if not stop.aborted_build:
+                raise
+            logger.info("start-up aborted by a signal")
         finally:
             stop.graceful = True
             for node in reversed(nodes):
