@@ -26,7 +26,7 @@ from typing import Any
 
 import yaml
 
-from .spin import command_line_overrides, ros_flags
+from .spin import parameter_rule, ros_flags
 
 __all__ = [
     "ENV",
@@ -91,14 +91,10 @@ def startup_value(args: Sequence[str], node: str, name: str) -> Any:
     fully qualified name, after remaps) in the order they were first created. Other
     wildcard patterns than `/**` are not matched."""
     entries: dict[str, dict[str, Any]] = {}
-    rules = iter(command_line_overrides(args))
     for flag, value in ros_flags(args):
-        if flag in ("-p", "--param"):
-            if ":=" not in value:
-                continue
-            rule = next(rules)
-            entry = entries.setdefault(_key(rule.node or WILDCARD), {})
-            entry[rule.name] = rule.value
+        rule = parameter_rule(flag, value)
+        if rule is not None:
+            entries.setdefault(_key(rule.node or WILDCARD), {})[rule.name] = rule.value
         elif flag == "--params-file":
             try:
                 data = yaml.safe_load(Path(value).read_text())

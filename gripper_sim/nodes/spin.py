@@ -59,6 +59,7 @@ __all__ = [
     "Override",
     "command_line_overrides",
     "ros_flags",
+    "parameter_rule",
     "rcl_value",
     "remember_arguments",
     "check_override",
@@ -218,16 +219,19 @@ def ros_flags(args: Sequence[str]) -> list[tuple[str, str]]:
     return out
 
 
+def parameter_rule(flag: str, rule: str) -> Override | None:
+    """The Override of one (flag, value) of `ros_flags` if it is a `-p [node:]name:=value`."""
+    target, sep, text = rule.partition(":=")
+    if flag not in ("-p", "--param") or not sep:
+        return None
+    node, colon, name = target.rpartition(":")
+    return Override(node if colon else None, name, text, rcl_value(text))
+
+
 def command_line_overrides(args: Sequence[str]) -> list[Override]:
     """Every `-p`/`--param` rule inside the `--ros-args` sections of `args`, in order."""
-    out: list[Override] = []
-    for flag, rule in ros_flags(args):
-        target, sep, text = rule.partition(":=")
-        if flag not in ("-p", "--param") or not sep:
-            continue
-        node, colon, name = target.rpartition(":")
-        out.append(Override(node if colon else None, name, text, rcl_value(text)))
-    return out
+    rules = (parameter_rule(flag, value) for flag, value in ros_flags(args))
+    return [rule for rule in rules if rule is not None]
 
 
 def remember_arguments(context: Context, args: Sequence[str] | None) -> None:
