@@ -40,9 +40,9 @@ setup(
     entry_points={
         "console_scripts": [
             "gripper-sim = gripper_sim.cli:main",
-            "sim_node = gripper_sim.nodes.sim_node:main",
-            "grasp_controller = gripper_sim.nodes.grasp_controller:main",
-            "recorder = gripper_sim.nodes.recorder:main",
+            "sim_node = gripper_sim.ros.sim_node:main",
+            "grasp_controller = gripper_sim.ros.grasp_controller:main",
+            "recorder = gripper_sim.ros.recorder:main",
         ],
     },
 )

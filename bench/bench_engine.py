@@ -22,11 +22,11 @@ import time
 
 import numba
 
+from gripper_sim.analysis.sgr import compute_sgr, grid_starts
 from gripper_sim.core import layout as L
 from gripper_sim.core.trial import initial_state, start_clearance
-from gripper_sim.engine import pack_params, simulate
-from gripper_sim.params import GraspInputs
-from gripper_sim.sgr import compute_sgr, grid_starts
+from gripper_sim.model.engine import pack_params, simulate
+from gripper_sim.model.params import GraspInputs
 
 
 def _time_trial(x: float, y: float, repeat: int) -> tuple[float, int]:

@@ -24,11 +24,11 @@ import sys
 import textwrap
 import time
 
-from gripper_sim.engine import Drive, Engine
-from gripper_sim.nodes import live_messages as live
-from gripper_sim.nodes import messages as m
-from gripper_sim.nodes.live_view import LiveView
-from gripper_sim.params import GraspInputs
+from gripper_sim.live.server import LiveView, open_live_view
+from gripper_sim.model.engine import Drive, Engine
+from gripper_sim.model.params import GraspInputs
+from gripper_sim.protocol import messages as m
+from gripper_sim.protocol import ticks as live
 
 CLIENT = textwrap.dedent(
     """
@@ -96,7 +96,7 @@ def main() -> None:
     inputs = GraspInputs()
     engines = states(inputs)
     replay(engines[:50], inputs, None)  # warm (numba, layouts)
-    view = live.open_live_view("127.0.0.1", 0)
+    view = open_live_view("127.0.0.1", 0)
     try:
         build = statistics.median(replay(engines, inputs, None) for _ in range(args.repeat))
         idle = statistics.median(replay(engines, inputs, view) for _ in range(args.repeat))

@@ -1,6 +1,6 @@
 """The machine's floor for real-time pacing: sim_node's deadline loop with no work, no ROS.
 
-Runs `gripper_sim.nodes.pacing.sleep_until` at 1 kHz in a process of its own (SCHED_FIFO
+Runs `gripper_sim.live.pacing.sleep_until` at 1 kHz in a process of its own (SCHED_FIFO
 `--priority` when permitted, as sim_node's real-time thread) for `--duration` seconds and
 prints the same statistics as bench/bench_ros_realtime.py: tick period p50/p99/max and
 late ticks (period > 1.5 x nominal). Whatever late ticks this loop shows come from the
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from gripper_sim.nodes.pacing import LATE_FACTOR, SPIN_NS, period_stats, set_priority
+from gripper_sim.live.pacing import LATE_FACTOR, SPIN_NS, period_stats, set_priority
 
 NOMINAL_NS = 1_000_000
 

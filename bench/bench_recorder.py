@@ -3,7 +3,7 @@
 For each target rate, one process (test/ros_helpers/fake_sim.py) publishes `--count`
 sensor_msgs/JointState (4 joints, ~200 B of CDR) on /joint_states, reliable, depth 1000,
 paced to the rate or, for rate 0, as fast as it can (one reused message object); the
-recorder (`python -m gripper_sim.nodes.recorder`) records it in another process. After the
+recorder (`python -m gripper_sim.ros.recorder`) records it in another process. After the
 publisher is done and every message is acknowledged the recorder gets SIGINT, and the bag
 is counted. Reported per rate: published, recorded, lost, the publisher's elapsed time, the
 span of the recorded log times, and recorded / span (msgs/s). The "writer only" row is
@@ -28,7 +28,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from gripper_sim.bagtools import bag_topic_counts  # noqa: E402
+from gripper_sim.bags.tools import bag_topic_counts  # noqa: E402
 
 FAKE_SIM = REPO / "test" / "ros_helpers" / "fake_sim.py"
 
@@ -59,7 +59,7 @@ def run_once(rate: float, count: int, work: Path) -> dict[str, float | int | str
         [
             sys.executable,
             "-m",
-            "gripper_sim.nodes.recorder",
+            "gripper_sim.ros.recorder",
             "--ros-args",
             "-p",
             f"output:={out}",

@@ -2,7 +2,7 @@
 
 Starts sim_node in lockstep mode and grasp_controller (separate processes, or one process
 with `--in-process`: sim_node's `with_controller`), and the recorder recording every topic
-when gripper_sim.nodes.recorder exists (unless `--no-recorder`). Then runs `--grasps`
+when gripper_sim.ros.recorder exists (unless `--no-recorder`). Then runs `--grasps`
 grasps with GraspClient, alternating (0, 0.12) and (0.05, 0.08) m, after one warm-up grasp.
 
 Reported: ticks/s = ticks stepped / wall time of the grasps (each grasp_at call: set
@@ -46,8 +46,8 @@ def env() -> dict[str, str]:
 def missing_states(bag: Path, steps: dict[int, int]) -> int:
     """How many of the trials' /joint_states (steps + 1 distinct stamps each, from the
     trial's trial_start_ns in /trial/status) a bag lacks."""
-    from gripper_sim.bagtools import read_bag_messages
-    from gripper_sim.nodes.messages import nanoseconds
+    from gripper_sim.bags.tools import read_bag_messages
+    from gripper_sim.ros.msgs import nanoseconds
 
     starts: dict[int, int] = {}
     stamps: set[int] = set()
@@ -66,7 +66,7 @@ def missing_states(bag: Path, steps: dict[int, int]) -> int:
 
 
 def node(module: str, params: list[str], log: Path) -> subprocess.Popen[bytes]:
-    argv = [sys.executable, "-m", f"gripper_sim.nodes.{module}", "--ros-args"]
+    argv = [sys.executable, "-m", f"gripper_sim.ros.{module}", "--ros-args"]
     if module != "recorder":
         argv += ["--params-file", str(PARAMS)]
     for p in params:
@@ -82,7 +82,7 @@ def cpu_s(pid: int) -> float:
 
 
 def recorder_available() -> bool:
-    return importlib.util.find_spec("gripper_sim.nodes.recorder") is not None
+    return importlib.util.find_spec("gripper_sim.ros.recorder") is not None
 
 
 def main() -> int:
@@ -117,7 +117,7 @@ def main() -> int:
     import rclpy
     from rclpy.node import Node
 
-    from gripper_sim.client import GraspClient
+    from gripper_sim.ros.client import GraspClient
 
     work = Path(tempfile.mkdtemp(prefix="bench_lockstep_"))
     sim_params = ["mode:=lockstep", f"executor:={args.executor}"]
@@ -174,7 +174,7 @@ def main() -> int:
     for name, seconds in cpu.items():
         print(f"  CPU per tick, {name}: {seconds / ticks * 1e6:.0f} us")
     if recording:
-        from gripper_sim.bagtools import bag_topic_counts
+        from gripper_sim.bags.tools import bag_topic_counts
 
         bag = work / "bags" / "lockstep"
         counts = bag_topic_counts(bag)
@@ -185,7 +185,7 @@ def main() -> int:
         missing = missing_states(bag, {r.trial_id: r.steps for r in results})
         print(f"  /joint_states of the measured trials missing from the bag: {missing}")
     if args.record_in_process:
-        from gripper_sim.bagtools import bag_topic_counts
+        from gripper_sim.bags.tools import bag_topic_counts
 
         bags = sorted((work / "own").glob("lockstep*"))
         total = sum(sum(bag_topic_counts(b).values()) for b in bags)

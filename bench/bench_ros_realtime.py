@@ -2,7 +2,7 @@
 
 Starts sim_node in realtime mode (real_time_factor 1, dt 1 ms) with `timing_log`,
 grasp_controller, and the recorder recording every topic when
-gripper_sim.nodes.recorder exists (unless `--no-recorder`). Grasps run back to back for
+gripper_sim.ros.recorder exists (unless `--no-recorder`). Grasps run back to back for
 `--duration` seconds (default 60) with GraspClient, alternating (0, 0.12) and
 (0.05, 0.08) m; then every node gets SIGINT and the sim's tick log is read.
 
@@ -34,7 +34,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_ros_lockstep import STARTS, cpu_s, env, node, recorder_available
 
-from gripper_sim.nodes.pacing import LATE_FACTOR, period_stats
+from gripper_sim.live.pacing import LATE_FACTOR, period_stats
 
 NOMINAL_NS = 1_000_000
 
@@ -60,7 +60,7 @@ def main() -> int:
     import rclpy
     from rclpy.node import Node
 
-    from gripper_sim.client import GraspClient
+    from gripper_sim.ros.client import GraspClient
 
     work = Path(tempfile.mkdtemp(prefix="bench_realtime_"))
     ticks_file = work / "ticks.npz"
@@ -152,7 +152,7 @@ def main() -> int:
     for name, seconds in cpu.items():
         print(f"  CPU {name}: {100 * seconds / span_s:.0f} % of one core")
     if recording:
-        from gripper_sim.bagtools import bag_topic_counts
+        from gripper_sim.bags.tools import bag_topic_counts
 
         counts = bag_topic_counts(work / "bags" / "realtime")
         print(
@@ -160,7 +160,7 @@ def main() -> int:
             f"({counts.get('/joint_states', 0)} /joint_states)"
         )
     if args.record_in_process:
-        from gripper_sim.bagtools import bag_topic_counts
+        from gripper_sim.bags.tools import bag_topic_counts
 
         counts = bag_topic_counts(work / "own" / "realtime")
         print(f"  sim_node's own bag: {sum(counts.values())} messages in {len(counts)} topics")

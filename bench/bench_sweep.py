@@ -22,8 +22,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from gripper_sim.params import GraspInputs  # noqa: E402
-from gripper_sim.sweep import (  # noqa: E402
+from gripper_sim.analysis.sweep import (  # noqa: E402
     DaskEvaluator,
     SweepResult,
     SweepSpec,
@@ -31,6 +30,7 @@ from gripper_sim.sweep import (  # noqa: E402
     parse_axis,
     run_sweep,
 )
+from gripper_sim.model.params import GraspInputs  # noqa: E402
 
 
 def _rows(r: SweepResult) -> list[tuple[str, float, dict[str, int]]]:
@@ -48,7 +48,7 @@ def main() -> int:
     n = spec.n_points
     from distributed import LocalCluster
 
-    from gripper_sim.sweep import compute_point
+    from gripper_sim.analysis.sweep import compute_point
 
     first = make_point(GraspInputs(), [], a.grid_step)
     compute_point(first.inputs, first.grid_step)  # warm-up: compile in this process

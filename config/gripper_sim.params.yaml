@@ -1,9 +1,9 @@
 # ROS 2 parameters of sim_node (node gripper_sim) and grasp_controller: the paper's
 # reference inputs (Table 2, L_r = 0.75, E = 0.02 S) in SI units (m, rad, rad/s, N m, kg,
-# s), the same values as config/reference.yaml and gripper_sim.params.GraspInputs().
+# s), the same values as config/reference.yaml and gripper_sim.model.params.GraspInputs().
 # Both nodes load this file, so their inputs agree:
-#   python -m gripper_sim.nodes.sim_node --ros-args --params-file config/gripper_sim.params.yaml
-#   python -m gripper_sim.nodes.grasp_controller --ros-args --params-file config/gripper_sim.params.yaml
+#   python -m gripper_sim.ros.sim_node --ros-args --params-file config/gripper_sim.params.yaml
+#   python -m gripper_sim.ros.grasp_controller --ros-args --params-file config/gripper_sim.params.yaml
 # ROS parameters cannot be null: F_r = 0.0 means "use T_A..T_D", mass = 0.0 means
 # "rho pi R^2 H". Angles are written to full double precision (pi = 3.141592653589793).
 # Command-line `-p name:=value` after --params-file overrides a value of this file.

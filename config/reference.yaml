@@ -1,6 +1,6 @@
 # The paper's reference inputs (Table 2, with L_r = 0.75 and E = 0.02 S), in the paper's
 # user units: lengths in mm, angles in degrees. Every other unit is SI and given per line.
-# Load with `gripper_sim.params.load_inputs("config/reference.yaml")`; the result equals
+# Load with `gripper_sim.model.params.load_inputs("config/reference.yaml")`; the result equals
 # `GraspInputs()`.
 units: paper
 

@@ -3,8 +3,8 @@
 Start the two nodes first with the same params file (P=config/gripper_sim.params.yaml),
 then run this script:
 
-    .venv/bin/python -m gripper_sim.nodes.sim_node --ros-args --params-file $P
-    .venv/bin/python -m gripper_sim.nodes.grasp_controller --ros-args --params-file $P
+    .venv/bin/python -m gripper_sim.ros.sim_node --ros-args --params-file $P
+    .venv/bin/python -m gripper_sim.ros.grasp_controller --ros-args --params-file $P
     .venv/bin/python examples/grasp_client.py [x y] [--timeout S]
 
 It prints one line: the outcome, its reason, the final object pose and the grasp time.
@@ -20,8 +20,8 @@ from collections.abc import Sequence
 import rclpy
 from rclpy.node import Node
 
-from gripper_sim.client import GraspClient
 from gripper_sim.errors import InputError, RosError
+from gripper_sim.ros.client import GraspClient
 
 
 class GraspClientNode(Node):

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The whole test suite: set up .venv, then ruff, mypy and pytest (extra arguments go to
+# The whole test suite: set up .venv, then ruff (lint and format), mypy and pytest (extra arguments go to
 # pytest). ROS 2 traffic stays on loopback, in a domain derived from this shell's PID.
 set -euo pipefail
 
@@ -13,6 +13,8 @@ export ROS_DOMAIN_ID=$((100 + $$ % 100))
 status=0
 echo "== ruff check ."
 .venv/bin/ruff check . || status=1
+echo "== ruff format --check ."
+.venv/bin/ruff format --check . || status=1
 echo "== mypy gripper_sim"
 .venv/bin/mypy gripper_sim || status=1
 echo "== pytest (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"

@@ -31,8 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..animate import animate, frames_from_bag, frames_from_trial
-    from ..engine import simulate
+    from ..model.engine import simulate
+    from ..viz.animate import animate, frames_from_bag, frames_from_trial
 
     inputs = _simulate.build_inputs(args)
     frames = frames_from_bag(args.bag, inputs) if args.bag else frames_from_trial(simulate(inputs))

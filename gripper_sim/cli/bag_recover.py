@@ -12,7 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ..bagtools import recover_bag
+from ..bags.tools import recover_bag
 
 NAME = "bag-recover"
 HELP = "rebuild a readable bag from one whose recorder was killed (only the .mcap left)"

@@ -12,7 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ..params import GraspInputs
+from ..model.params import GraspInputs
 from . import sgr as _sgr
 from . import simulate as _simulate
 
@@ -46,8 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..engine import simulate
-    from ..sgr import compute_sgr
+    from ..analysis.sgr import compute_sgr
+    from ..model.engine import simulate
 
     out = Path(args.out)
     inputs = GraspInputs()

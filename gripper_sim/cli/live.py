@@ -4,7 +4,7 @@ The trial is the engine's (`Engine` stepped under the `Drive` that grasp_control
 in run_trial's order: drive update, motors off?, time cap?, step, left the workspace?),
 so it ends exactly as `gripper-sim simulate` with the same inputs. Every tick is paced to
 dt / --real-time-factor of wall time and its messages (the ones sim_node publishes, plus
-/tf) go to a Foxglove WebSocket server on loopback (gripper_sim.nodes.live_view); the hand
+/tf) go to a Foxglove WebSocket server on loopback (gripper_sim.live.server); the hand
 markers and /trial_id are latched. By default the first trial waits for a client to
 subscribe, so that Foxglove shows it from the start.
 
@@ -28,8 +28,8 @@ from . import emit
 from . import simulate as _simulate
 
 if TYPE_CHECKING:
-    from ..nodes.live_view import LiveView
-    from ..params import GraspInputs
+    from ..live.server import LiveView
+    from ..model.params import GraspInputs
 
 NAME = "live"
 HELP = "Run grasps in real time and serve them live to Foxglove (WebSocket on loopback)."
@@ -154,11 +154,11 @@ def serve_trial(
     tick every dt / real_time_factor of wall time, every state served on `view`."""
     from ..core import layout as L
     from ..core.trial import max_steps
-    from ..engine import REASONS, Drive, Engine, pack_params
-    from ..nodes import live_messages as live
-    from ..nodes import messages as m
-    from ..nodes.pacing import sleep_until
-    from ..params import BODY_NAMES
+    from ..live.pacing import sleep_until
+    from ..model.engine import REASONS, Drive, Engine, pack_params
+    from ..model.params import BODY_NAMES
+    from ..protocol import messages as m
+    from ..protocol import ticks as live
 
     engine = Engine(inputs)
     engine.reset()
@@ -232,8 +232,8 @@ def serve_trial(
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..engine import check_start
-    from ..nodes.live_messages import open_live_view
+    from ..live.server import open_live_view
+    from ..model.engine import check_start
 
     _simulate.refuse_output_flags(args, "live", "it writes nothing; --json prints the results")
     inputs = _simulate.build_inputs(args)

@@ -3,7 +3,7 @@
 Example: `gripper-sim optimize --vary L_r=0.5:1.0 --vary E_over_S=0:0.06 --grid-step 0.01`.
 `--vary NAME=LO:HI` (repeatable) takes the names `gripper-sim sweep --param` takes (see
 `gripper-sim sweep --list-params`); the base hand and object come from the shared input
-flags. The search (gripper_sim.optimize) explores an evenly spaced lattice at a coarse
+flags. The search (gripper_sim.analysis.optimize) explores an evenly spaced lattice at a coarse
 grid step (`--coarse-step`, default 2 x `--grid-step` but at most 0.05 S), then refines
 around the best `--seeds` points at the requested step until the spacing is `--xtol` x
 each range.
@@ -22,15 +22,15 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from ..errors import GripperSimError, InputError
-from ..optimize import (
+from ..analysis.optimize import (
     OptimizeSettings,
     design_guidelines,
     optimize,
     parse_bound,
     write_outputs,
 )
-from ..sweep import evaluator_for
+from ..analysis.sweep import evaluator_for
+from ..errors import GripperSimError, InputError
 from . import simulate as _simulate
 from .sweep import add_scale_out_arguments, grid_step_si
 

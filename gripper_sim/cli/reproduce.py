@@ -1,6 +1,6 @@
 """`gripper-sim reproduce`: the paper's design study (Figs. 11-22) and docs/REPRODUCTION.md.
 
-Runs every sweep of the study (`gripper_sim.reproduce`) into `--out` (default
+Runs every sweep of the study (`gripper_sim.analysis.reproduce`) into `--out` (default
 results/reproduce), one resumable point store per part, so an interrupted run continues
 where it stopped; then draws the figures into `--fig-dir` (default: `reproduction/` next to
 `--doc`) and writes the document `--doc` (default docs/REPRODUCTION.md) with the headline
@@ -79,8 +79,8 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..reproduce import FULL, QUICK, analyse, render_document, run_study, summary_json
-    from ..reproduce import write_figures as _write_figures
+    from ..analysis.reproduce import FULL, QUICK, analyse, render_document, run_study, summary_json
+    from ..analysis.reproduce import write_figures as _write_figures
 
     config = QUICK if args.quick else FULL
     doc = Path(args.doc)

@@ -72,7 +72,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run `gripper-sim ros-sweep`; returns the exit status."""
-    from ..ros_sweep import run_ros_sweep
+    from ..ros.sweep import run_ros_sweep
 
     _simulate.refuse_output_flags(args, "ros-sweep", "give --bags DIR")
     inputs = _simulate.build_inputs(args)

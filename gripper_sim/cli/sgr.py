@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def write_outputs(result, out: Path, plots: bool = True) -> dict[str, str]:  # type: ignore[no-untyped-def]
     """Write map, CSV and summary of an SGRResult into `out` atomically; return the files."""
-    from ..sgr_plots import plot_sgr_map
+    from ..viz.maps import plot_sgr_map
 
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
@@ -67,7 +67,7 @@ def write_outputs(result, out: Path, plots: bool = True) -> dict[str, str]:  # t
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..sgr import compute_sgr
+    from ..analysis.sgr import compute_sgr
 
     inputs = _simulate.build_inputs(args)
     step = args.grid_step

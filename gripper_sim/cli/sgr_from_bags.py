@@ -2,7 +2,7 @@
 
 BAG: trial bag directories, or directories holding them (a `ros-sweep` output; the bags
 its manifest lists as idle, trials without a grasp, are left out). Each bag's
-/grasp/outcome gives its start, outcome and time (see gripper_sim.bag_sgr). The grid step
+/grasp/outcome gives its start, outcome and time (see gripper_sim.bags.sgr). The grid step
 is `--grid-step`, else the manifest's, else 0.0125 S; the inputs are the shared flags if
 any is given, else the manifest's, else the reference. Writes sgr_map.png (Fig. 15),
 sgr_starts.csv and summary.json into `--out` (default results/sgr_from_bags), as
@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from ..params import GraspInputs
+from ..model.params import GraspInputs
 from . import emit
 from . import sgr as _sgr
 from . import simulate as _simulate
@@ -59,7 +59,7 @@ def _manifest_inputs(doc: dict[str, Any], where: Path | None) -> GraspInputs:
 
 def run(args: argparse.Namespace) -> int:
     """Run `gripper-sim sgr-from-bags`; returns the exit status."""
-    from ..bag_sgr import select_bags, sgr_from_bags
+    from ..bags.sgr import select_bags, sgr_from_bags
 
     selection = select_bags(args.bags)
     doc = selection.manifest

@@ -13,7 +13,7 @@ Units: `--units si` (default; m, rad) or `--units paper` (mm, degrees) for every
 and angle flag, `--set` value and a YAML file that has no `units:` key of its own (a file
 that states its units keeps them).
 
-Output (in `--out`, default results/simulate): trial.csv (see gripper_sim.timeseries),
+Output (in `--out`, default results/simulate): trial.csv (see gripper_sim.model.timeseries),
 summary.json (the result, the inputs in SI and the file list), and unless `--no-plots`
 trajectory.png, snapshots.png, time_series.png. Everything is written into a temporary
 directory next to `--out` and moved into place only when all files are complete. If
@@ -42,10 +42,10 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from ..errors import GripperSimError, InputError
-from ..params import FIELD_UNITS, GraspInputs
+from ..model.params import FIELD_UNITS, GraspInputs
 
 if TYPE_CHECKING:
-    from ..engine import Trial
+    from ..model.engine import Trial
 
 NAME = "simulate"
 HELP = "Simulate one grasp; write its time series (CSV) and pictures (PNG)."
@@ -394,7 +394,7 @@ def _check_out(out: Path) -> None:
 def write_trial_outputs(trial: Trial, out: Path, plots: bool) -> dict[str, str]:
     """Write this run's files into a fresh directory next to `out`, then move them into
     place; on any failure the temporary directory is removed and `out` is untouched."""
-    from ..timeseries import write_trial_csv
+    from ..model.timeseries import write_trial_csv
 
     keys = [k for k in FILE_NAMES if plots or k not in _PLOTS]
     final = {k: str(out / FILE_NAMES[k]) for k in keys}
@@ -404,7 +404,7 @@ def write_trial_outputs(trial: Trial, out: Path, plots: bool) -> dict[str, str]:
     try:
         write_trial_csv(trial, tmp / FILE_NAMES["csv"])
         if plots:
-            from .. import plots as pl
+            from ..viz import plots as pl
 
             pl.plot_trajectory(trial, tmp / FILE_NAMES["trajectory"])
             pl.plot_snapshots(trial, tmp / FILE_NAMES["snapshots"])
@@ -436,7 +436,7 @@ def write_trial_outputs(trial: Trial, out: Path, plots: bool) -> dict[str, str]:
 
 def run(args: argparse.Namespace) -> int:
     """Run `gripper-sim simulate`; returns the exit status."""
-    from ..engine import simulate
+    from ..model.engine import simulate
 
     try:
         inputs = build_inputs(args)

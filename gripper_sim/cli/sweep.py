@@ -29,8 +29,7 @@ import math
 import sys
 from pathlib import Path
 
-from ..errors import GripperSimError, InputError
-from ..sweep import (
+from ..analysis.sweep import (
     DERIVED,
     SCHEDULER_ENV,
     Quantity,
@@ -45,6 +44,7 @@ from ..sweep import (
     run_sweep,
     write_outputs,
 )
+from ..errors import GripperSimError, InputError
 from . import simulate as _simulate
 
 NAME = "sweep"
@@ -138,7 +138,7 @@ def params_table() -> str:
     lines.append("aliases:")
     for n in ("omega", "E", "T"):
         lines.append(f"  {n:<13} {quantity(n).meaning}")
-    from ..params import FIELD_UNITS
+    from ..model.params import FIELD_UNITS
 
     lines.append("fields (absolute): " + ", ".join(FIELD_UNITS))
     return "\n".join(lines)

@@ -93,10 +93,10 @@ class NodeProcs:
     def node(
         self, module: str, *params: str, name: str | None = None, params_file: bool = True
     ) -> subprocess.Popen[bytes]:
-        """`python -m gripper_sim.nodes.<module> --ros-args --params-file ... -p ...`.
+        """`python -m gripper_sim.ros.<module> --ros-args --params-file ... -p ...`.
 
         (A `-p` override that rcl would drop for its type ends the node, exit status 2.)"""
-        argv = [sys.executable, "-m", f"gripper_sim.nodes.{module}", "--ros-args"]
+        argv = [sys.executable, "-m", f"gripper_sim.ros.{module}", "--ros-args"]
         if params_file:
             argv += ["--params-file", str(PARAMS)]
         for p in params:

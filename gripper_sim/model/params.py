@@ -1,0 +1,429 @@
+"""Inputs of one grasp trial (Table 2 and section 3 of the paper), validated, in SI units.
+
+`GraspInputs` is the one parameter record every part of gripper_sim shares: the engine,
+the grid engine, the ROS nodes and the CLI. Lengths are in m, angles in rad, speeds in
+rad/s, torques in N m, inside. The paper's user units (mm, degrees) are accepted only at
+the edge: `GraspInputs.from_mapping(..., units="paper")` and the YAML loader.
+
+Joint conventions (MODEL-NOTES): the paper angles alpha_A (from +x, closing increases),
+alpha_B (from +x, initial 180 deg, closing decreases), alpha_C, alpha_D (relative to their
+lower link, closing positive). Internally every joint has a closing-positive coordinate
+q = (alpha_A, pi - alpha_B, alpha_C, alpha_D).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from ..errors import InputError
+
+__all__ = [
+    "GraspInputs",
+    "JOINT_NAMES",
+    "BODY_NAMES",
+    "FIELD_UNITS",
+    "load_inputs",
+    "reference_inputs",
+]
+
+#: Joint names in the order used by every array of four joints (engine, ROS, bags).
+JOINT_NAMES: tuple[str, str, str, str] = ("joint_A", "joint_B", "joint_C", "joint_D")
+#: Contact bodies in the order of the 5-bit CONTACT variable (bit i = body i).
+BODY_NAMES: tuple[str, str, str, str, str] = ("A", "B", "C", "D", "palm")
+
+G_STANDARD = 9.81  # m/s^2
+
+FirstContact = Literal["impulse", "paper"]
+TorqueReference = Literal["S", "P"]
+
+#: Unit of each field: "length" (m inside, mm in paper units), "angle" (rad / deg), or a
+#: plain unit string that is the same in both systems.
+FIELD_UNITS: dict[str, str] = {
+    "P": "length",
+    "P_O": "length",
+    "L_L": "length",
+    "L_U": "length",
+    "E_1": "length",
+    "E_2": "length",
+    "alpha_A_i": "angle",
+    "alpha_B_i": "angle",
+    "alpha_C_i": "angle",
+    "alpha_D_i": "angle",
+    "q_max_lower": "angle",
+    "q_max_upper": "angle",
+    "omega_A": "rad/s",
+    "omega_B": "rad/s",
+    "omega_C": "rad/s",
+    "omega_D": "rad/s",
+    "F_r": "1",
+    "T_A": "N m",
+    "T_B": "N m",
+    "T_C": "N m",
+    "T_D": "N m",
+    "torque_reference": "S|P",
+    "R": "length",
+    "H": "length",
+    "rho": "kg/m^3",
+    "mass": "kg",
+    "x_i": "length",
+    "y_i": "length",
+    "mu_L": "1",
+    "mu_S": "1",
+    "dynamic_factor": "1",
+    "g": "m/s^2",
+    "dt": "s",
+    "t_max": "s",
+    "first_contact": "impulse|paper",
+}
+
+
+def _finite(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(name, value, "must be a number") from None
+    if not math.isfinite(v):
+        raise InputError(name, value, "must be a finite number")
+    return v
+
+
+@dataclass(frozen=True)
+class GraspInputs:
+    """Every input of one grasp trial, SI units (m, rad, rad/s, N m, kg, s).
+
+    Torque limits: when `F_r` is set (the default, 0.4) all four limits are
+    T = F_r m g S (Eq. 19; `torque_reference="P"` gives Table 2's F_r m g P instead, see
+    MODEL-NOTES item 1). With `F_r=None` the explicit `T_A..T_D` are used.
+    Mass: `mass` if given, else rho * pi R^2 H.
+    """
+
+    # hand
+    P: float = 0.080  # m, palm width
+    P_O: float = 0.008  # m, palm offset
+    L_L: float = 0.120  # m, lower link length
+    L_U: float = 0.040  # m, upper link length
+    E_1: float = 0.008  # m, finger 1 half thickness (link offset)
+    E_2: float = 0.008  # m, finger 2 half thickness
+    alpha_A_i: float = 0.0  # rad
+    alpha_B_i: float = math.pi  # rad
+    alpha_C_i: float = 0.0  # rad, relative to link A
+    alpha_D_i: float = 0.0  # rad, relative to link B
+    q_max_lower: float = math.pi  # rad, travel limit of a lower joint (closing coordinate)
+    q_max_upper: float = math.pi  # rad, travel limit of an upper joint
+    omega_A: float = 1.0  # rad/s, closing speed of each joint when driven
+    omega_B: float = 1.0
+    omega_C: float = 1.0
+    omega_D: float = 1.0
+    F_r: float | None = 0.4  # torque limit factor (Eq. 19); None: use T_A..T_D
+    T_A: float = 0.5  # N m, used only when F_r is None
+    T_B: float = 0.5
+    T_C: float = 0.5
+    T_D: float = 0.5
+    torque_reference: TorqueReference = "S"
+    # object
+    R: float = 0.040  # m
+    H: float = 0.0254  # m
+    rho: float = 2700.0  # kg/m^3
+    mass: float | None = None  # kg, overrides rho when given
+    x_i: float = 0.0  # m, initial object centre (palm frame)
+    y_i: float = 0.12  # m
+    # friction
+    mu_L: float = 0.45  # static, object-link (and object-palm)
+    mu_S: float = 0.31  # static, object-surface
+    dynamic_factor: float = 0.75  # dynamic = factor * static, for mu_L and mu_S
+    # simulation
+    g: float = G_STANDARD  # m/s^2
+    dt: float = 0.001  # s
+    t_max: float = 10.0  # s, time cap
+    first_contact: FirstContact = "impulse"
+
+    def __post_init__(self) -> None:
+        self._validate()
+
+    # ------------------------------------------------------------------ derived values
+    @property
+    def S(self) -> float:
+        """Span S = 2 (L_L + L_U) + P (Eq. 17), m."""
+        return 2.0 * (self.L_L + self.L_U) + self.P
+
+    @property
+    def L_r(self) -> float:
+        """Link length ratio L_r = L_L / (L_L + L_U) (Eq. 18)."""
+        return self.L_L / (self.L_L + self.L_U)
+
+    @property
+    def m(self) -> float:
+        """Object mass, kg."""
+        if self.mass is not None:
+            return self.mass
+        return self.rho * math.pi * self.R**2 * self.H
+
+    @property
+    def inertia(self) -> float:
+        """Object moment of inertia about its axis, m R^2 / 2, kg m^2."""
+        return 0.5 * self.m * self.R**2
+
+    @property
+    def torque_limits(self) -> tuple[float, float, float, float]:
+        """(T_A, T_B, T_C, T_D), N m: switch-over thresholds (A, B) and limits (C, D)."""
+        if self.F_r is None:
+            return (self.T_A, self.T_B, self.T_C, self.T_D)
+        ref = self.S if self.torque_reference == "S" else self.P
+        t = self.F_r * self.m * self.g * ref
+        return (t, t, t, t)
+
+    @property
+    def q_initial(self) -> tuple[float, float, float, float]:
+        """Initial closing-positive joint coordinates (q_A, q_B, q_C, q_D), rad."""
+        return (self.alpha_A_i, math.pi - self.alpha_B_i, self.alpha_C_i, self.alpha_D_i)
+
+    @property
+    def omegas(self) -> tuple[float, float, float, float]:
+        """Closing joint speeds (omega_A, omega_B, omega_C, omega_D), rad/s."""
+        return (self.omega_A, self.omega_B, self.omega_C, self.omega_D)
+
+    @property
+    def q_max(self) -> tuple[float, float, float, float]:
+        """Travel limits of the closing coordinates, rad."""
+        return (self.q_max_lower, self.q_max_lower, self.q_max_upper, self.q_max_upper)
+
+    @property
+    def mu_L_dynamic(self) -> float:
+        return self.dynamic_factor * self.mu_L
+
+    @property
+    def mu_S_dynamic(self) -> float:
+        return self.dynamic_factor * self.mu_S
+
+    @property
+    def workspace_radius(self) -> float:
+        """Radius of the half-disc workspace, S/2 (section 5, Fig. 10), m."""
+        return 0.5 * self.S
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def normalised(
+        cls,
+        *,
+        S: float = 0.400,
+        L_r: float = 0.75,
+        E_over_S: float = 0.02,
+        P_over_S: float = 0.2,
+        R_over_S: float = 0.1,
+        F_r: float = 0.4,
+        omega: float | None = None,
+        **others: Any,
+    ) -> GraspInputs:
+        """A hand in the normalised form of section 5: span S (m), L_r, E/S, P/S, R/S, F_r.
+
+        E/S sets E_1 = E_2 = P_O (the offset parameter E). `omega` sets all four joint
+        speeds. Other fields pass through unchanged (SI).
+        """
+        S = _finite("S", S)
+        if S <= 0:
+            raise InputError("S", S, "must be > 0 m")
+        L_r = _finite("L_r", L_r)
+        if not 0.0 < L_r <= 1.0:
+            raise InputError("L_r", L_r, "must satisfy 0 < L_r <= 1")
+        P_over_S = _finite("P_over_S", P_over_S)
+        if not 0.0 < P_over_S < 1.0:
+            raise InputError("P_over_S", P_over_S, "must satisfy 0 < P/S < 1")
+        E_over_S = _finite("E_over_S", E_over_S)
+        if E_over_S < 0.0:
+            raise InputError("E_over_S", E_over_S, "must be >= 0")
+        P = P_over_S * S
+        finger = 0.5 * (S - P)
+        L_L = L_r * finger
+        L_U = finger - L_L
+        E = E_over_S * S
+        kw: dict[str, Any] = dict(
+            P=P,
+            L_L=L_L,
+            L_U=L_U,
+            E_1=E,
+            E_2=E,
+            P_O=E,
+            R=_finite("R_over_S", R_over_S) * S,
+            F_r=F_r,
+        )
+        if omega is not None:
+            kw.update(omega_A=omega, omega_B=omega, omega_C=omega, omega_D=omega)
+        kw.update(others)
+        return cls.from_mapping(kw, units="si")
+
+    @classmethod
+    def from_mapping(
+        cls, data: Mapping[str, Any], *, units: Literal["si", "paper"] = "si"
+    ) -> GraspInputs:
+        """Build from a flat mapping of field names (and `omega`, `E`, `L_r`-free aliases).
+
+        `units="paper"`: lengths in mm and angles in degrees, as Table 2 states them.
+        Unknown names are refused with the list of known ones.
+        """
+        if units not in ("si", "paper"):
+            raise InputError("units", units, "must be 'si' or 'paper'")
+        kw: dict[str, Any] = {}
+        for key, raw in data.items():
+            if key == "omega":
+                for j in ("omega_A", "omega_B", "omega_C", "omega_D"):
+                    kw[j] = raw
+                continue
+            if key == "E":
+                for j in ("E_1", "E_2", "P_O"):
+                    kw[j] = raw
+                continue
+            if key == "T":
+                for j in ("T_A", "T_B", "T_C", "T_D"):
+                    kw[j] = raw
+                continue
+            if key not in FIELD_UNITS:
+                known = ", ".join(sorted([*FIELD_UNITS, "omega", "E", "T"]))
+                raise InputError(key, raw, f"unknown parameter; known: {known}")
+            kw[key] = raw
+        for key in list(kw):
+            kw[key] = _convert_in(key, kw[key], units)
+        return cls(**kw)
+
+    def replace(self, **changes: Any) -> GraspInputs:
+        """A copy with some fields changed (validated), SI units."""
+        return GraspInputs.from_mapping({**self.as_dict(), **changes}, units="si")
+
+    def as_dict(self, units: Literal["si", "paper"] = "si") -> dict[str, Any]:
+        """Every field by name, in SI or paper units."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            if f.name.startswith("_"):
+                continue
+            out[f.name] = _convert_out(f.name, getattr(self, f.name), units)
+        return out
+
+    # ------------------------------------------------------------------ validation
+    def _validate(self) -> None:
+        for f in dataclasses.fields(self):
+            if f.name.startswith("_"):
+                continue
+            v = getattr(self, f.name)
+            if f.name in ("first_contact", "torque_reference"):
+                continue
+            if v is None and f.name in ("F_r", "mass"):
+                continue
+            object.__setattr__(self, f.name, _finite(f.name, v))
+        if self.first_contact not in ("impulse", "paper"):
+            raise InputError("first_contact", self.first_contact, "must be 'impulse' or 'paper'")
+        if self.torque_reference not in ("S", "P"):
+            raise InputError("torque_reference", self.torque_reference, "must be 'S' or 'P'")
+        for name in ("P", "L_L", "R", "H", "dt", "t_max", "g"):
+            if getattr(self, name) <= 0.0:
+                raise InputError(name, getattr(self, name), "must be > 0")
+        for name in ("L_U", "P_O", "E_1", "E_2"):
+            if getattr(self, name) < 0.0:
+                raise InputError(name, getattr(self, name), "must be >= 0")
+        if self.rho <= 0.0:
+            raise InputError("rho", self.rho, "must be > 0 kg/m^3")
+        if self.mass is not None and self.mass <= 0.0:
+            raise InputError("mass", self.mass, "must be > 0 kg (or unset to use rho)")
+        for name in ("mu_L", "mu_S"):
+            if getattr(self, name) < 0.0:
+                raise InputError(name, getattr(self, name), "friction must be >= 0")
+        if not 0.0 < self.dynamic_factor <= 1.0:
+            raise InputError("dynamic_factor", self.dynamic_factor, "must satisfy 0 < factor <= 1")
+        for name in ("omega_A", "omega_B", "omega_C", "omega_D"):
+            if getattr(self, name) <= 0.0:
+                raise InputError(name, getattr(self, name), "must be > 0 rad/s (closing)")
+        if self.F_r is not None and self.F_r <= 0.0:
+            raise InputError("F_r", self.F_r, "must be > 0 (or unset to use T_A..T_D)")
+        if self.F_r is None:
+            for name in ("T_A", "T_B", "T_C", "T_D"):
+                if getattr(self, name) <= 0.0:
+                    raise InputError(name, getattr(self, name), "must be > 0 N m")
+        if self.dt > 0.01:
+            raise InputError("dt", self.dt, "must be <= 0.01 s")
+        if self.t_max / self.dt > 5.0e6:
+            raise InputError("t_max", self.t_max, f"t_max/dt must be <= 5e6 steps (dt={self.dt})")
+        q0 = self.q_initial
+        for i, name in enumerate(("alpha_A_i", "alpha_B_i", "alpha_C_i", "alpha_D_i")):
+            limit = self.q_max[i]
+            if not -1e-12 <= q0[i] <= limit:
+                shown = "closing coordinate" if name == "alpha_B_i" else "angle"
+                raise InputError(
+                    name,
+                    getattr(self, name),
+                    f"the {shown} must lie in [0, travel limit {limit:.4g} rad]",
+                )
+        if not 0.0 < self.q_max_lower <= math.pi:
+            raise InputError("q_max_lower", self.q_max_lower, "must satisfy 0 < q <= pi")
+        if not 0.0 < self.q_max_upper <= math.pi:
+            raise InputError("q_max_upper", self.q_max_upper, "must satisfy 0 < q <= pi")
+        r_ws = self.workspace_radius
+        if self.y_i < 0.0 or math.hypot(self.x_i, self.y_i) > r_ws:
+            raise InputError(
+                "x_i, y_i",
+                (self.x_i, self.y_i),
+                f"the start must lie in the workspace: y >= 0 and |(x, y)| <= S/2 = {r_ws:.4g} m",
+            )
+
+
+def _convert_in(key: str, value: Any, units: str) -> Any:
+    kind = FIELD_UNITS.get(key)
+    if value is None or isinstance(value, str) or units == "si":
+        return value
+    v = _finite(key, value)
+    if kind == "length":
+        return v * 1e-3
+    if kind == "angle":
+        return math.radians(v)
+    return v
+
+
+def _convert_out(key: str, value: Any, units: str) -> Any:
+    kind = FIELD_UNITS.get(key)
+    if value is None or isinstance(value, str) or units == "si":
+        return value
+    if kind == "length":
+        return value * 1e3
+    if kind == "angle":
+        return math.degrees(value)
+    return value
+
+
+def reference_inputs(**changes: Any) -> GraspInputs:
+    """The paper's reference inputs (Table 2, L_r = 0.75), optionally changed (SI)."""
+    base = GraspInputs()
+    return base.replace(**changes) if changes else base
+
+
+def load_inputs(path: str | Path) -> GraspInputs:
+    """Load a YAML input file.
+
+    Layout: optional `units: si | paper` (default si), then parameters either flat or in
+    any of the sections `hand`, `object`, `friction`, `simulation`, `start`.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError("file", str(p), f"cannot be read ({exc.strerror})") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise InputError("file", str(p), f"is not valid YAML ({exc})") from None
+    if doc is None:
+        doc = {}
+    if not isinstance(doc, dict):
+        raise InputError("file", str(p), "must hold a mapping of parameters")
+    units = doc.pop("units", "si")
+    flat: dict[str, Any] = {}
+    for key, value in doc.items():
+        if key in ("hand", "object", "friction", "simulation", "start") and isinstance(value, dict):
+            for k, v in value.items():
+                flat[str(k)] = v
+        else:
+            flat[str(key)] = value
+    return GraspInputs.from_mapping(flat, units=units)

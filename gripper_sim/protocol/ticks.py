@@ -1,0 +1,160 @@
+"""What the live view serves for one engine tick, shared by sim_node and `gripper-sim live`.
+
+`tick_messages` returns (topic, typename, CDR bytes) of everything sim_node publishes for
+a tick, built by the same functions (`messages`, `scene`), plus /tf: the link frames and
+the object frame every tick, which Foxglove's 3D panel needs to place the frame-locked
+hand markers (display frame `palm`). `trial_messages` gives the latched scene of a new
+trial (/hand/markers). The rules of *when* (publish_every, the marker rate, which
+contact bodies) stay with the caller, so the live view shows what sim_node publishes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from ..model.engine import Engine
+from ..model.params import BODY_NAMES, GraspInputs
+from . import messages as m
+from . import scene
+from .cdr import Layout
+
+__all__ = [
+    "LiveMessage",
+    "TYPES",
+    "TICK_TOPICS",
+    "LATCHED_TOPICS",
+    "tick_messages",
+    "trial_messages",
+    "trial_id_cdr",
+    "phase_text",
+    "contact_text",
+]
+
+LiveMessage = tuple[str, str, bytes]  # topic, typename, CDR bytes
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+CLOCK = "rosgraph_msgs/msg/Clock"
+POSE = "geometry_msgs/msg/PoseStamped"
+TWIST = "geometry_msgs/msg/TwistStamped"
+UINT8 = "std_msgs/msg/UInt8"
+UINT32 = "std_msgs/msg/UInt32"
+WRENCH = "geometry_msgs/msg/WrenchStamped"
+POINT = "geometry_msgs/msg/PointStamped"
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+STATUS = "diagnostic_msgs/msg/DiagnosticStatus"
+
+#: Message type of every topic the live view serves.
+TYPES: dict[str, str] = {
+    m.JOINT_STATES: JOINT_STATE,
+    m.JOINT_COMMANDS: JOINT_STATE,
+    scene.TF_TOPIC: scene.TF_TYPE,
+    m.CLOCK: CLOCK,
+    m.OBJECT_POSE: POSE,
+    m.OBJECT_TWIST: TWIST,
+    m.CONTACT_STATE: UINT8,
+    **{m.contact_wrench_topic(b): WRENCH for b in BODY_NAMES},
+    **{m.contact_point_topic(b): POINT for b in BODY_NAMES},
+    scene.CONTACT_MARKERS: MARKER_ARRAY,
+    m.JOINT_LIMITS: JOINT_STATE,
+    m.MARKERS: MARKER_ARRAY,
+    m.TRIAL_ID: UINT32,
+    m.TRIAL_STATUS: STATUS,
+    m.GRASP_PHASE: STATUS,
+    m.GRASP_OUTCOME: STATUS,
+}
+#: Topics advertised as soon as the server starts (the per-tick ones and the scene), so a
+#: client can subscribe before their first message.
+TICK_TOPICS: tuple[str, ...] = (
+    m.JOINT_STATES,
+    scene.TF_TOPIC,
+    m.CLOCK,
+    m.OBJECT_POSE,
+    m.OBJECT_TWIST,
+    m.CONTACT_STATE,
+    *(m.contact_wrench_topic(b) for b in BODY_NAMES),
+    *(m.contact_point_topic(b) for b in BODY_NAMES),
+    scene.CONTACT_MARKERS,
+    m.JOINT_LIMITS,
+    m.MARKERS,
+)
+#: Transient-local in ROS: their last message is sent again to a client that subscribes.
+LATCHED_TOPICS: tuple[str, ...] = (
+    m.MARKERS,
+    m.TRIAL_ID,
+    m.TRIAL_STATUS,
+    m.GRASP_PHASE,
+    m.GRASP_OUTCOME,
+)
+
+
+_UINT32_CDR = Layout().run("I", 4).done()
+
+
+def trial_id_cdr(trial_id: int) -> bytes:
+    """std_msgs/UInt32 of /trial_id (sim_node publishes the same message object)."""
+    return _UINT32_CDR.pack((trial_id,))
+
+
+def phase_text(finger_1: str, finger_2: str) -> str:
+    """The drive phases as sim_node shows them in /contact/markers."""
+    return f"finger 1: {finger_1}, finger 2: {finger_2}"
+
+
+def contact_text(phases: str, mask: int) -> str:
+    """The /contact/markers text: the drive phases and the CONTACT bodies."""
+    touching = "+".join(b for k, b in enumerate(BODY_NAMES) if mask >> k & 1) or "none"
+    return f"{phases}  |  CONTACT {touching}"
+
+
+def tick_messages(
+    engine: Engine,
+    inputs: GraspInputs,
+    t: m.Stamp,
+    *,
+    full: bool = True,
+    bodies: Sequence[int] = (),
+    markers_text: str | None = None,
+    joint_states: bool = True,
+    tf: bool = True,
+) -> list[LiveMessage]:
+    """The messages of one tick stamped `t`: /joint_states and /tf (unless switched off);
+    with `full` also /clock, /object/pose and /twist, /contact/state, the wrench and point
+    of each body in `bodies`, and /contact/markers (with `markers_text`) and /joint_limits
+    unless `markers_text` is None. sim_node publishes these bytes and hands the same to
+    its sinks."""
+    out: list[LiveMessage] = []
+    if joint_states:
+        out.append((m.JOINT_STATES, JOINT_STATE, m.joint_state_cdr(engine, t)))
+    if tf:
+        tf_topic = scene.TF_TOPIC, scene.TF_TYPE
+        out.append((*tf_topic, scene.tf_links_cdr(inputs.P, inputs.L_L, engine.q.tolist(), t)))
+        out.append((*tf_topic, scene.tf_object_cdr(engine.pose, t)))
+    if not full:
+        return out
+    out.append((m.CLOCK, CLOCK, m.clock_cdr(t)))
+    pose, twist = m.object_cdr(engine, t)
+    out.append((m.OBJECT_POSE, POSE, pose))
+    out.append((m.OBJECT_TWIST, TWIST, twist))
+    mask = engine.contact
+    out.append((m.CONTACT_STATE, UINT8, m.contact_state_cdr(mask)))
+    for b, wrench, point in m.contact_cdr(engine, t, bodies):
+        out.append((m.contact_wrench_topic(BODY_NAMES[b]), WRENCH, wrench))
+        out.append((m.contact_point_topic(BODY_NAMES[b]), POINT, point))
+    if markers_text is not None:
+        cdr = scene.contact_markers_cdr(
+            inputs,
+            t,
+            mask,
+            engine.contact_forces.tolist(),
+            engine.contact_points.tolist(),
+            engine.contact_normals.tolist(),
+            markers_text,
+        )
+        out.append((scene.CONTACT_MARKERS, MARKER_ARRAY, cdr))
+        out.append((m.JOINT_LIMITS, JOINT_STATE, m.joint_limits_cdr(inputs, t)))
+    return out
+
+
+def trial_messages(inputs: GraspInputs, t: m.Stamp) -> list[LiveMessage]:
+    """The latched scene of a new trial whose first state is stamped `t`: /hand/markers."""
+    return [(m.MARKERS, MARKER_ARRAY, scene.hand_markers_cdr(inputs, t))]

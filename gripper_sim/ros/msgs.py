@@ -1,0 +1,66 @@
+"""ROS 2 message objects and QoS profiles shared by the nodes (the CDR packers of the
+per-tick messages are in gripper_sim.protocol.messages, which imports no ROS package)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+__all__ = ["DATA_QOS", "latched_qos", "stamp", "nanoseconds", "status", "values_of"]
+
+_NS = 1_000_000_000
+
+#: Per-tick data: reliable, so that a recorder or a test sees every tick.
+DATA_QOS = QoSProfile(
+    depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+)
+
+
+def latched_qos(depth: int = 1) -> QoSProfile:
+    """Reliable, transient-local: a late subscriber still gets the last `depth` messages."""
+    return QoSProfile(
+        depth=depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+def stamp(ns: int) -> Time:
+    """builtin_interfaces/Time of an integer time in nanoseconds."""
+    return Time(sec=ns // _NS, nanosec=ns % _NS)
+
+
+def nanoseconds(t: Time) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time."""
+    return int(t.sec) * _NS + int(t.nanosec)
+
+
+def status(
+    name: str, message: str, values: Mapping[str, Any], level: bytes = DiagnosticStatus.OK
+) -> DiagnosticStatus:
+    """A diagnostic_msgs/DiagnosticStatus with string key-values (floats as exact repr)."""
+    return DiagnosticStatus(
+        level=level,
+        name=name,
+        message=message,
+        hardware_id="gripper_sim",
+        values=[KeyValue(key=str(k), value=_text(v)) for k, v in values.items()],
+    )
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, list | tuple):
+        return ",".join(_text(v) for v in value)
+    return str(value)
+
+
+def values_of(msg: DiagnosticStatus) -> dict[str, str]:
+    """The key-values of a DiagnosticStatus as a dict."""
+    return {kv.key: kv.value for kv in msg.values}

@@ -1,0 +1,2 @@
+"""Pictures: the hand and a trial (`plots`), SGR maps and sweep curves (`maps`), grasp
+animations (`animate`). No rclpy."""

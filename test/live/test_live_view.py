@@ -1,0 +1,418 @@
+"""The live view: a Foxglove WebSocket server of the simulator's CDR messages.
+
+A Foxglove WebSocket client (python `websockets`, subprotocol foxglove.sdk.v1) on
+loopback reads the serverInfo and advertise messages, subscribes to channels and collects
+the binary message-data frames (opcode 1: subscription id uint32 LE, log time uint64 LE,
+payload). Payloads are decoded with the rosbags Jazzy typestore. The servers are
+`LiveView` in this process, `gripper-sim live` and a real sim_node with
+`foxglove_port`. Every wait ends as soon as its condition holds (generous timeouts);
+no assertion depends on how fast the machine is.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from rosbags.typesys import Stores, get_typestore
+
+from gripper_sim.errors import InputError
+from gripper_sim.live.server import SUBPROTOCOL, LiveView, message_definition
+from gripper_sim.model.engine import Engine, simulate
+from gripper_sim.model.params import GraspInputs
+from gripper_sim.protocol import ticks as live
+
+REPO = Path(__file__).resolve().parents[2]
+TIMEOUT = 120.0
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+CLI = "import sys; from gripper_sim.cli import main; sys.exit(main())"
+REQUIRED = ["/joint_states", "/tf", "/hand/markers", "/contact/markers", "/object/pose"]
+
+
+class FoxgloveClient:
+    """A Foxglove WebSocket client in a thread of its own: subscribes to `topics` (all
+    advertised channels if None) as they are advertised and keeps every message."""
+
+    def __init__(self, url: str, topics: list[str] | None = None) -> None:
+        self.url = url
+        self.topics = topics
+        self.server_info: dict[str, Any] = {}
+        self.channels: dict[str, dict[str, Any]] = {}  # topic -> advertised channel
+        self.messages: dict[str, list[tuple[int, bytes]]] = {}
+        self.error: BaseException | None = None
+        self.closed = threading.Event()
+        self._lock = threading.Lock()
+        self._stop: asyncio.Event | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            asyncio.run(self._main())
+        except BaseException as exc:
+            self.error = exc
+        finally:
+            self.closed.set()
+
+    async def _main(self) -> None:
+        import websockets
+
+        self._loop = asyncio.get_running_loop()
+        self._stop = asyncio.Event()
+        async with websockets.connect(
+            self.url, subprotocols=[SUBPROTOCOL], max_size=None, close_timeout=0.5
+        ) as ws:
+            by_sub: dict[int, str] = {}
+            stopper = asyncio.ensure_future(self._stop.wait())
+            while not self._stop.is_set():
+                recv = asyncio.ensure_future(ws.recv())
+                done, _ = await asyncio.wait({recv, stopper}, return_when=asyncio.FIRST_COMPLETED)
+                if recv not in done:
+                    recv.cancel()
+                    break
+                try:
+                    frame = recv.result()
+                except websockets.ConnectionClosed:
+                    break
+                if isinstance(frame, bytes):
+                    if frame[0] == 1:
+                        sub, log_time = struct.unpack_from("<IQ", frame, 1)
+                        with self._lock:
+                            self.messages.setdefault(by_sub[sub], []).append((log_time, frame[13:]))
+                    continue
+                msg = json.loads(frame)
+                if msg["op"] == "serverInfo":
+                    self.server_info = msg
+                elif msg["op"] == "advertise":
+                    subs = []
+                    for channel in msg["channels"]:
+                        self.channels[channel["topic"]] = channel
+                        if self.topics is None or channel["topic"] in self.topics:
+                            sub_id = len(by_sub) + 1
+                            by_sub[sub_id] = channel["topic"]
+                            subs.append({"id": sub_id, "channelId": channel["id"]})
+                    if subs:
+                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+
+    def got(self, topic: str) -> list[tuple[int, bytes]]:
+        with self._lock:
+            return list(self.messages.get(topic, []))
+
+    def decoded(self, topic: str) -> list[Any]:
+        typename = self.channels[topic]["schemaName"]
+        return [TYPESTORE.deserialize_cdr(data, typename) for _, data in self.got(topic)]
+
+    def wait_until(self, done: Callable[[], bool], what: str, timeout: float = TIMEOUT) -> None:
+        deadline = time.monotonic() + timeout
+        while not done():
+            if self.error is not None:
+                raise AssertionError(f"client failed: {self.error!r}")
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            time.sleep(0.02)
+
+    def close(self) -> None:
+        if self._loop is not None and self._stop is not None and not self.closed.is_set():
+            # the loop may have ended meanwhile (the server closed the connection first)
+            with contextlib.suppress(RuntimeError):
+                self._loop.call_soon_threadsafe(self._stop.set)
+        self._thread.join(timeout=10.0)
+
+
+@pytest.fixture
+def clients() -> Iterator[list[FoxgloveClient]]:
+    made: list[FoxgloveClient] = []
+    yield made
+    for client in made:
+        client.close()
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def ns_of(stamp: Any) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def check_channels(client: FoxgloveClient, topics: list[str]) -> None:
+    for topic in topics:
+        channel = client.channels[topic]
+        assert channel["encoding"] == "cdr", channel
+        assert channel["schemaEncoding"] == "ros2msg", channel
+        assert channel["schema"] == message_definition(channel["schemaName"]), topic
+    names = {"/joint_states": "sensor_msgs/msg/JointState", "/tf": "tf2_msgs/msg/TFMessage"}
+    for topic, name in names.items():
+        if topic in topics:
+            assert client.channels[topic]["schemaName"] == name
+
+
+def check_tf(client: FoxgloveClient) -> None:
+    """/tf carries the link frames (parents palm / link_A / link_B) and the object frame."""
+    frames: dict[str, str] = {}
+    for msg in client.decoded("/tf"):
+        for tr in msg.transforms:
+            frames[tr.child_frame_id] = tr.header.frame_id
+            q = tr.transform.rotation
+            assert abs(q.x**2 + q.y**2 + q.z**2 + q.w**2 - 1.0) < 1e-12
+    assert frames == {
+        "link_A": "palm",
+        "link_B": "palm",
+        "link_C": "link_A",
+        "link_D": "link_B",
+        "object": "palm",
+    }
+
+
+def check_joint_states(
+    client: FoxgloveClient, trial_q: np.ndarray, start_ns: int
+) -> tuple[list[int], int]:
+    """Served /joint_states: each one of the trial starting at `start_ns` equals the
+    simulate() row of its tick bit for bit. The stamps and the number of rows checked."""
+    msgs = client.decoded("/joint_states")
+    stamps = [ns_of(js.header.stamp) for js in msgs]
+    checked = 0
+    for ns, js in zip(stamps, msgs, strict=True):
+        k, rest = divmod(ns - start_ns, 1_000_000)
+        if 0 <= k < len(trial_q) and rest == 0:
+            assert list(js.name) == ["joint_A", "joint_B", "joint_C", "joint_D"]
+            assert np.array_equal(js.position, trial_q[k]), (k, js.position, trial_q[k])
+            checked += 1
+    return stamps, checked
+
+
+# ---------------------------------------------------------------------- LiveView itself
+def test_channels_messages_and_latching(clients: list[FoxgloveClient]) -> None:
+    """Channels carry cdr/ros2msg; a message logged while subscribed arrives unchanged
+    with its log time; a late subscriber gets the latched topic's last message, not the
+    other topics' old ones."""
+    inputs = GraspInputs()
+    t = (0, 5_000_000)
+    with LiveView("127.0.0.1", 0, latched=["/hand/markers"]) as view:
+        assert view.port > 0 and view.url == f"ws://127.0.0.1:{view.port}"
+        old_markers = live.trial_messages(inputs, (0, 1))[0][2]
+        markers = live.trial_messages(inputs, t)[0][2]
+        view.log("/hand/markers", live.MARKER_ARRAY, old_markers, 1)
+        view.log("/hand/markers", live.MARKER_ARRAY, markers, 5_000_000)
+        js = live.tick_messages(Engine(inputs), inputs, t)
+        view.log("/joint_states", live.JOINT_STATE, js[0][2], 5_000_000)  # before anyone
+        client = FoxgloveClient(view.url)
+        clients.append(client)
+        client.wait_until(lambda: bool(client.got("/hand/markers")), "the latched markers")
+        assert client.server_info["op"] == "serverInfo"
+        assert client.got("/hand/markers") == [(5_000_000, markers)]
+        client.wait_until(lambda: view.watched, "the subscriptions")
+        view.log("/joint_states", live.JOINT_STATE, js[0][2], 6_000_000)
+        client.wait_until(lambda: bool(client.got("/joint_states")), "a joint state")
+        assert client.got("/joint_states") == [(6_000_000, js[0][2])]  # the old one: never
+        decoded = client.decoded("/hand/markers")[0]
+        frames = {mk.header.frame_id for mk in decoded.markers}
+        assert frames == {"palm", "link_A", "link_B", "link_C", "link_D", "object"}
+        assert all(mk.frame_locked == (mk.header.frame_id != "palm") for mk in decoded.markers)
+        check_channels(client, ["/hand/markers", "/joint_states"])
+
+
+def test_bad_port_host_and_type() -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(InputError) as exc:
+            LiveView("127.0.0.1", port)
+        assert exc.value.field == "port" and "in use" in str(exc.value), exc.value
+    for bad_port in (-1, 70000, True, 1.5):
+        with pytest.raises(InputError) as exc:
+            LiveView("127.0.0.1", bad_port)  # type: ignore[arg-type]
+        assert exc.value.field == "port"
+    for host in ("8.8.8.8", "0.0.0.0", "example.org", ""):
+        with pytest.raises(InputError) as exc:
+            LiveView(host, 0)
+        assert exc.value.field == "host" and "loopback" in str(exc.value)
+    with LiveView("::1", 0) as view:
+        assert view.url == f"ws://[::1]:{view.port}"
+        with pytest.raises(InputError, match="typename"):
+            view.log("/x", "std_msgs/msg/NoSuchType", b"", 0)
+
+
+# ---------------------------------------------------------------------- the CLI
+def test_cli_live_serves_a_trial(clients: list[FoxgloveClient]) -> None:
+    """`gripper-sim live` waits for a client, serves the grasp and prints its outcome,
+    which is simulate()'s; every served joint state is simulate()'s row of its tick."""
+    argv = [sys.executable, "-c", CLI, "live", "--x", "0.05", "--y", "0.08"]
+    argv += ["--port", "0", "--json", "--hold", "0", "--real-time-factor", "4"]
+    proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        first = json.loads(proc.stdout.readline())
+        assert first["url"] == f"ws://127.0.0.1:{first['port']}"
+        client = FoxgloveClient(first["url"])
+        clients.append(client)
+        result = json.loads(proc.stdout.readline())  # after the trial
+        assert proc.wait(timeout=TIMEOUT) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    client.wait_until(client.closed.is_set, "the server to close")
+    trial = simulate(GraspInputs(x_i=0.05, y_i=0.08))
+    assert result["outcome"] == trial.outcome and result["reason"] == trial.reason
+    assert result["time"] == trial.time and result["steps"] == trial.steps
+    assert result["final"] == trial.final
+    check_channels(client, REQUIRED)
+    stamps, checked = check_joint_states(client, trial.q, 1_000_000)
+    assert stamps == sorted(set(stamps)), "joint stamps must strictly increase"
+    assert checked == len(stamps) > 10
+    check_tf(client)
+    assert client.got("/hand/markers") and client.got("/contact/markers")
+    assert [int(m.data) for m in client.decoded("/trial_id")] == [1]
+    poses = client.decoded("/object/pose")
+    assert all(p.header.frame_id == "palm" for p in poses) and poses
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "field"),
+    [
+        ("--port", "70000", "--port"),
+        ("--host", "192.0.2.1", "--host"),
+        ("--real-time-factor", "0", "--real-time-factor"),
+        ("--marker-rate", "-1", "--marker-rate"),
+        ("--out", "results/x", "--out"),  # simulate's output flag: live writes nothing
+    ],
+)
+def test_cli_bad_input_is_one_line(flag: str, value: str, field: str) -> None:
+    argv = [sys.executable, "-c", CLI, "live", flag, value, "--no-wait"]
+    done = subprocess.run(argv, cwd=REPO, capture_output=True, text=True, timeout=TIMEOUT)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"{field} = " in lines[0], done.stderr
+    assert done.stdout == ""
+
+
+def test_cli_port_in_use() -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = str(taken.getsockname()[1])
+        argv = [sys.executable, "-c", CLI, "live", "--port", port, "--no-wait"]
+        done = subprocess.run(argv, cwd=REPO, capture_output=True, text=True, timeout=TIMEOUT)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.count("\n") == 1 and f"--port = {port}" in done.stderr, done.stderr
+
+
+# ---------------------------------------------------------------------- sim_node
+@pytest.mark.ros
+def test_sim_node_serves_a_lockstep_grasp(tmp_path: Path, clients: list[FoxgloveClient]) -> None:
+    """sim_node with foxglove_port (lockstep, with grasp_controller): the grasp still
+    equals simulate() (outcome and every served joint state); /tf and the scene are
+    served; a client that connects after the grasp still gets the latched topics."""
+    from ros_helpers.graph import NodeProcs, Probe, domain
+
+    from gripper_sim.ros.client import GraspClient
+
+    port = free_port()
+    procs = NodeProcs(tmp_path, domain(83))
+    probe = Probe(procs.domain_id, "live_probe")
+    try:
+        sim = procs.node("sim_node", "mode:=lockstep", f"foxglove_port:={port}")
+        procs.node("grasp_controller")
+        probe.spin_until(
+            lambda: (
+                probe.node.count_publishers("/grasp/outcome") > 0
+                and probe.node.count_subscribers("/joint_states") > 0
+            ),
+            TIMEOUT,
+            "sim_node and grasp_controller",
+        )
+        probe.spin_for(1.0)
+        assert f"live view: ws://127.0.0.1:{port}" in procs.output(sim)
+        client = FoxgloveClient(f"ws://127.0.0.1:{port}")
+        clients.append(client)
+        client.wait_until(lambda: all(t in client.channels for t in REQUIRED), "the channels")
+        client.wait_until(lambda: bool(client.got("/hand/markers")), "the hand markers")
+        result = GraspClient(probe.node, executor=probe.executor).grasp_at(
+            0.0, 0.12, timeout=TIMEOUT
+        )
+        client.wait_until(lambda: bool(client.got("/grasp/outcome")), "the outcome")
+        trial = simulate(GraspInputs(x_i=0.0, y_i=0.12))
+        assert (result.outcome, result.time, result.steps) == (
+            trial.outcome,
+            trial.time,
+            trial.steps,
+        )
+        status = {
+            kv.key: kv.value for kv in client.decoded("/trial/status")[-1].values
+        }  # the latest: the ended trial
+        assert int(status["trial_id"]) == result.trial_id
+        start_ns = int(status["trial_start_ns"])
+        stamps, checked = check_joint_states(client, trial.q, start_ns)
+        # lockstep publishes an unanswered state again with its stamp: never decreasing
+        assert stamps == sorted(stamps) and checked > 10
+        check_channels(client, REQUIRED)
+        check_tf(client)
+        outcome = client.decoded("/grasp/outcome")[-1]
+        assert outcome.message == trial.outcome
+
+        late = FoxgloveClient(f"ws://127.0.0.1:{port}", ["/hand/markers", "/trial/status"])
+        clients.append(late)
+        late.wait_until(
+            lambda: bool(late.got("/hand/markers")) and bool(late.got("/trial/status")),
+            "the latched topics for a late client",
+        )
+        assert late.got("/hand/markers")[-1][1] == client.got("/hand/markers")[-1][1]
+        assert procs.stop(sim, signal.SIGINT) == 0, procs.output(sim)
+    finally:
+        procs.close()
+        probe.close()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize(
+    ("override", "field"),
+    [("foxglove_port:=70000", "foxglove_port"), ("foxglove_host:=192.0.2.1", "foxglove_host")],
+)
+def test_sim_node_bad_foxglove_parameter(tmp_path: Path, override: str, field: str) -> None:
+    from ros_helpers.graph import NodeProcs, domain
+
+    procs = NodeProcs(tmp_path, domain(84))
+    try:
+        proc = procs.node("sim_node", f"foxglove_port:={free_port()}", override)
+        assert procs.wait(proc) == 2, procs.output(proc)
+        lines = [ln for ln in procs.output(proc).splitlines() if ln.strip()]
+        assert len(lines) == 1 and field in lines[0], lines
+    finally:
+        procs.close()
+
+
+@pytest.mark.ros
+def test_sim_node_port_in_use(tmp_path: Path) -> None:
+    from ros_helpers.graph import NodeProcs, domain
+
+    procs = NodeProcs(tmp_path, domain(85))
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        try:
+            proc = procs.node("sim_node", f"foxglove_port:={port}")
+            assert procs.wait(proc) == 2, procs.output(proc)
+            out = procs.output(proc)
+            assert f"invalid parameter foxglove_port = {port}" in out and "in use" in out, out
+            assert "Traceback" not in out
+        finally:
+            procs.close()

@@ -1,0 +1,362 @@
+"""The recorder node, end to end: real processes, a private ROS domain on loopback.
+
+Every test starts the recorder (`python -m gripper_sim.ros.recorder`) and, where it needs
+traffic, test/ros_helpers/fake_sim.py in another process; conftest.py has set
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID private to this test run, which
+the children inherit. Checks are on counts, never on speed; timeouts are generous.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from gripper_sim import cli
+from gripper_sim.bags.tools import bag_topic_counts, read_bag_messages
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parents[2]
+HELPERS = Path(__file__).resolve().parents[1] / "ros_helpers"
+FAKE_SIM = HELPERS / "fake_sim.py"
+SET_PARAM = HELPERS / "set_param.py"
+TIMEOUT = 120.0  # s, for anything that waits on discovery or on a process
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    assert env.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST"
+    assert env.get("ROS_DOMAIN_ID"), "conftest.py sets a private ROS_DOMAIN_ID"
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    env["PYTHONUNBUFFERED"] = "1"
+    env["RCUTILS_COLORIZED_OUTPUT"] = "0"
+    return env
+
+
+class Procs:
+    """Child processes of one test; whatever is still running at teardown is killed."""
+
+    def __init__(self, tmp: Path) -> None:
+        self.tmp = tmp
+        self.procs: list[subprocess.Popen[bytes]] = []
+        self.logs: dict[int, tuple[Path, Path]] = {}
+
+    def start(self, name: str, argv: list[str]) -> subprocess.Popen[bytes]:
+        out, err = self.tmp / f"{name}.out", self.tmp / f"{name}.err"
+        with out.open("wb") as fo, err.open("wb") as fe:
+            proc = subprocess.Popen(argv, cwd=REPO, env=_env(), stdout=fo, stderr=fe)
+        self.procs.append(proc)
+        self.logs[proc.pid] = (out, err)
+        return proc
+
+    def recorder(self, *params: str, name: str = "recorder") -> subprocess.Popen[bytes]:
+        argv = [sys.executable, "-m", "gripper_sim.ros.recorder", "--ros-args"]
+        for p in params:
+            argv += ["-p", p]
+        return self.start(name, argv)
+
+    def stderr(self, proc: subprocess.Popen[bytes]) -> str:
+        return self.logs[proc.pid][1].read_text(errors="replace")
+
+    def stdout(self, proc: subprocess.Popen[bytes]) -> str:
+        return self.logs[proc.pid][0].read_text(errors="replace")
+
+    def wait(self, proc: subprocess.Popen[bytes], timeout: float = TIMEOUT) -> int:
+        try:
+            return proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+            pytest.fail(f"process {proc.args!r} did not exit in {timeout} s:\n{self.stderr(proc)}")
+
+    def stop(self, proc: subprocess.Popen[bytes], sig: int = signal.SIGINT) -> int:
+        proc.send_signal(sig)
+        return self.wait(proc)
+
+    def close(self) -> None:
+        for proc in self.procs:
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait(timeout=10)
+
+
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[Procs]:
+    p = Procs(tmp_path)
+    try:
+        yield p
+    finally:
+        p.close()
+
+
+def run_fake_sim(procs: Procs, *args: str, name: str = "fake_sim") -> dict[str, Any]:
+    """Run the publisher to completion; returns its report (published counts)."""
+    proc = procs.start(name, [sys.executable, str(FAKE_SIM), *args])
+    rc = procs.wait(proc)
+    lines = [ln for ln in procs.stdout(proc).splitlines() if ln.startswith("{")]
+    assert rc == 0 and lines, f"fake_sim failed ({rc}):\n{procs.stderr(proc)}"
+    report: dict[str, Any] = json.loads(lines[-1])
+    return report
+
+
+def error_lines(text: str) -> list[str]:
+    return [ln for ln in text.splitlines() if ln.strip()]
+
+
+def joint_seq(bag: Path) -> list[int]:
+    """position[0] of every /joint_states message: fake_sim's sequence number."""
+    return [
+        int(msg.position[0])
+        for topic, _, _, msg in read_bag_messages(bag)
+        if topic == "/joint_states"
+    ]
+
+
+def check_mcap_readable(bag: Path) -> dict[str, int]:
+    """Decode every message with mcap + mcap_ros2 (Foxglove's Python stack); per-topic counts."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    (mcap_file,) = sorted(bag.glob("*.mcap"))
+    counts: dict[str, int] = {}
+    with mcap_file.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None
+        assert summary.schemas, "no schemas"
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+        for _, channel, _, decoded in reader.iter_decoded_messages(log_time_order=False):
+            assert decoded is not None
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return counts
+
+
+def tree_digest(path: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(path.rglob("*"))
+        if p.is_file()
+    }
+
+
+def make_bag(path: Path) -> None:
+    """A small valid bag written with rosbags (no ROS needed)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    uint32 = ts.types["std_msgs/msg/UInt32"]
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/trial_id", "std_msgs/msg/UInt32", typestore=ts)
+        w.write(conn, 1, bytes(ts.serialize_cdr(uint32(data=5), "std_msgs/msg/UInt32")))
+
+
+# ---------------------------------------------------------------------------- tests
+def test_records_every_message_at_1khz(procs: Procs, tmp_path: Path) -> None:
+    """1 kHz JointState + pose + markers + /trial_id, all topics discovered: nothing lost."""
+    n = 3000
+    out = tmp_path / "bags"
+    rec = procs.recorder(f"output:={out}", "bag_name:=run")
+    report = run_fake_sim(procs, "--count", str(n), "--rate", "1000", "--extra", "--trial-ids", "7")
+    assert procs.stop(rec, signal.SIGINT) == 0, procs.stderr(rec)
+
+    published = report["published"]
+    assert published["/joint_states"] == n
+    bag = out / "run"
+    assert (bag / "metadata.yaml").is_file()
+    counts = bag_topic_counts(bag)
+    for topic, count in published.items():
+        assert counts.get(topic) == count, (topic, counts, published)
+    assert joint_seq(bag) == list(range(n))  # every message, in publish order
+    trial = [m.data for t, _, _, m in read_bag_messages(bag) if t == "/trial_id"]
+    assert trial == [7]
+    assert check_mcap_readable(bag) == counts
+    assert "Traceback" not in procs.stderr(rec)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_closes_bag_cleanly(procs: Procs, tmp_path: Path, sig: int) -> None:
+    n = 500
+    out = tmp_path / "bags"
+    rec = procs.recorder(f"output:={out}", "bag_name:=run", "topics:=[/joint_states]")
+    report = run_fake_sim(procs, "--count", str(n), "--rate", "1000")
+    assert report["published"] == {"/joint_states": n}
+    assert procs.stop(rec, sig) == 0, procs.stderr(rec)
+
+    bag = out / "run"
+    assert (bag / "metadata.yaml").is_file()
+    meta = (bag / "metadata.yaml").read_text()
+    assert f"message_count: {n}" in meta
+    assert bag_topic_counts(bag) == {"/joint_states": n}
+    assert joint_seq(bag) == list(range(n))
+    assert check_mcap_readable(bag) == {"/joint_states": n}
+    assert "Traceback" not in procs.stderr(rec)
+
+
+def test_refuses_to_overwrite_existing_bag(procs: Procs, tmp_path: Path) -> None:
+    out = tmp_path / "bags"
+    existing = out / "run"
+    make_bag(existing)
+    before = tree_digest(existing)
+
+    rec = procs.recorder(f"output:={out}", "bag_name:=run")
+    assert procs.wait(rec) == 2
+    lines = error_lines(procs.stderr(rec))
+    assert len(lines) == 1, lines
+    assert "ERROR" in lines[0] and str(existing) in lines[0] and "overwrite" in lines[0]
+    assert tree_digest(existing) == before
+    assert sorted(p.name for p in out.iterdir()) == ["run"]
+
+
+def test_split_per_trial(procs: Procs, tmp_path: Path) -> None:
+    n = 400
+    out = tmp_path / "bags"
+    rec = procs.recorder(f"output:={out}", "bag_name:=run", "split:=trial")
+    report = run_fake_sim(procs, "--count", str(n), "--rate", "1000", "--trial-ids", "1,2")
+    assert report["published"] == {"/joint_states": 2 * n, "/trial_id": 2}
+    assert procs.stop(rec, signal.SIGINT) == 0, procs.stderr(rec)
+
+    assert sorted(p.name for p in out.iterdir()) == ["run_trial0001", "run_trial0002"]
+    for k, trial in enumerate((1, 2)):
+        bag = out / f"run_trial{trial:04d}"
+        assert (bag / "metadata.yaml").is_file()
+        msgs = list(read_bag_messages(bag))
+        assert [m.data for t, _, _, m in msgs if t == "/trial_id"] == [trial]
+        joints = [m for t, _, _, m in msgs if t == "/joint_states"]
+        assert [int(m.position[0]) for m in joints] == list(range(k * n, (k + 1) * n))
+        assert {float(m.velocity[0]) for m in joints} == {float(trial)}  # fake_sim's marker
+        assert msgs[0][0] == "/trial_id"  # the bag opens with the trial's id
+        assert check_mcap_readable(bag) == {"/trial_id": 1, "/joint_states": n}
+
+
+def test_trial_bag_collision_keeps_written_bag(procs: Procs, tmp_path: Path) -> None:
+    n = 300
+    out = tmp_path / "bags"
+    taken = out / "run_trial0002"
+    taken.mkdir(parents=True)
+    (taken / "keep.txt").write_text("not a recorder bag")
+    rec = procs.recorder(f"output:={out}", "bag_name:=run", "split:=trial")
+    run_fake_sim(procs, "--count", str(n), "--rate", "1000", "--trial-ids", "1,2")
+    assert procs.wait(rec) == 2  # it stops by itself
+    err = procs.stderr(rec)
+    errors = [ln for ln in error_lines(err) if "ERROR" in ln]
+    assert len(errors) == 1 and str(taken) in errors[0], err
+    assert "Traceback" not in err
+    assert [p.name for p in taken.iterdir()] == ["keep.txt"]
+    first = out / "run_trial0001"
+    assert (first / "metadata.yaml").is_file()
+    assert joint_seq(first) == list(range(n))
+
+
+def test_sigkill_then_bag_recover(
+    procs: Procs, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: Any
+) -> None:
+    n = 1500
+    out = tmp_path / "bags"
+    bag = out / "run"
+    rec = procs.recorder(f"output:={out}", "bag_name:=run", "topics:=[/joint_states]")
+    # 200 joints: ~7.4 kB a message, ~11 MB in all, so the recorder closes ~10 chunks.
+    report = run_fake_sim(procs, "--count", str(n), "--rate", "2000", "--joints", "200")
+    assert report["published"] == {"/joint_states": n}
+    mcap_file = bag / "run.mcap"
+    deadline = time.monotonic() + TIMEOUT
+    while not (mcap_file.exists() and mcap_file.stat().st_size > 4 * 2**20):
+        assert time.monotonic() < deadline, "the recorder wrote no complete chunk"
+        time.sleep(0.1)
+    assert procs.stop(rec, signal.SIGKILL) == -signal.SIGKILL
+    assert not (bag / "metadata.yaml").exists()
+
+    monkeypatch.setattr(cli, "SUBCOMMANDS", ("bag_recover",))  # only this subcommand
+    assert cli.main(["bag-recover", str(bag), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    recovered = out / "run_recovered"
+    assert result["output"] == str(recovered)
+    count = result["counts"]["/joint_states"]
+    assert 0 < count <= n
+    assert result["truncated"] is True
+    assert [c["schema_encoding"] for c in result["channels"]] == ["ros2msg"]
+
+    assert (recovered / "metadata.yaml").is_file()
+    assert bag_topic_counts(recovered) == {"/joint_states": count}
+    seq = joint_seq(recovered)
+    assert seq == list(range(count))  # complete chunks: a prefix of what was published
+    assert check_mcap_readable(recovered) == {"/joint_states": count}
+
+
+@pytest.mark.parametrize(
+    ("param", "name"),
+    [
+        ("split:=bogus", "split"),
+        ("qos_depth:=0", "qos_depth"),
+        ("qos_depth:=abc", "qos_depth"),
+        ("bag_name:=a/b", "bag_name"),
+        ("topics:=[joint_states]", "topics"),
+        ("trial_grace:=-1", "trial_grace"),
+        ("trial_grace:=abc", "trial_grace"),
+    ],
+)
+def test_bad_parameter_at_startup(procs: Procs, tmp_path: Path, param: str, name: str) -> None:
+    out = tmp_path / "bags"
+    rec = procs.recorder(f"output:={out}", param)
+    assert procs.wait(rec) == 2
+    lines = error_lines(procs.stderr(rec))
+    assert len(lines) == 1, lines
+    assert "ERROR" in lines[0] and name in lines[0]
+    assert not out.exists()
+
+
+def test_bad_parameter_at_runtime_is_rejected(procs: Procs, tmp_path: Path) -> None:
+    out = tmp_path / "bags"
+    rec = procs.recorder(f"output:={out}", "bag_name:=run")
+    spec = [
+        ["split", "bogus"],
+        ["qos_depth", 0],
+        ["split", "trial"],
+        ["topics", ["no_slash"]],
+        ["trial_grace", -1.0],
+        ["qos_depth", 500],
+        ["trial_grace", 3],  # an integer: that many seconds
+    ]
+    proc = procs.start("set_param", [sys.executable, str(SET_PARAM), "recorder", json.dumps(spec)])
+    assert procs.wait(proc) == 0, procs.stderr(proc)
+    results = json.loads(procs.stdout(proc).strip().splitlines()[-1])
+    by = [(r["name"], r["successful"], r["reason"]) for r in results]
+    assert [ok for _, ok, _ in by] == [False, False, False, False, False, True, True], by
+    for name, ok, reason in by:
+        if not ok:
+            assert reason.startswith(name), reason
+    assert "'session' or 'trial'" in by[0][2]
+    assert "fixed while recording" in by[2][2]
+    assert procs.stop(rec, signal.SIGTERM) == 0, procs.stderr(rec)
+    assert (out / "run" / "metadata.yaml").is_file()
+
+
+def test_integer_trial_grace_at_startup_is_seconds(procs: Procs, tmp_path: Path) -> None:
+    """`-p trial_grace:=3` (an integer for a double parameter) starts the recorder with 3.0."""
+    from rcl_interfaces.srv import GetParameters
+    from ros_helpers.graph import Probe
+
+    rec = procs.recorder(f"output:={tmp_path / 'bags'}", "split:=trial", "trial_grace:=3")
+    probe = Probe(int(os.environ["ROS_DOMAIN_ID"]), "grace_probe")
+    try:
+        request = GetParameters.Request(names=["trial_grace"])
+        (value,) = probe.call(GetParameters, "/recorder/get_parameters", request).values
+    finally:
+        probe.close()
+    assert (value.type, value.double_value) == (3, 3.0)  # ParameterType.PARAMETER_DOUBLE
+    assert procs.stop(rec, signal.SIGINT) == 0, procs.stderr(rec)
