@@ -18,6 +18,7 @@ point could move more than a quarter of the smallest body size).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -220,13 +221,45 @@ def _slip(
 
 
 @jit
-def _advance(
+def _free_motion(
+    st: FloatArray, ax: float, ay: float, al: float, h: float, fs: FloatArray
+) -> float:
+    """Free motion on the surface (section 5.1 of docs/MODEL.md): constant deceleration
+    over h, exact in position; friction stops the motion within the step rather than
+    reversing it. Returns the work (J) of the surface friction fs (F_x, F_y, T)."""
+    x = st[S_X]
+    y = st[S_Y]
+    vx = st[S_VX]
+    vy = st[S_VY]
+    w = st[S_W]
+    hv = h
+    a_dot_v = ax * vx + ay * vy
+    if a_dot_v < 0.0:
+        hv = min(h, -(vx * vx + vy * vy) / a_dot_v)
+    st[S_X] = x + vx * hv + 0.5 * ax * hv * hv
+    st[S_Y] = y + vy * hv + 0.5 * ay * hv * hv
+    if hv < h:
+        st[S_VX] = 0.0
+        st[S_VY] = 0.0
+    else:
+        st[S_VX] = vx + ax * h
+        st[S_VY] = vy + ay * h
+    hw = h
+    if al * w < 0.0:
+        hw = min(h, -w / al)
+    st[S_TH] += w * hw + 0.5 * al * hw * hw
+    st[S_W] = 0.0 if hw < h else w + al * h
+    return float(
+        fs[0] * (st[S_X] - x) + fs[1] * (st[S_Y] - y) + fs[2] * (w * hw + 0.5 * al * hw * hw)
+    )
+
+
+@jit
+def _one_contact_motion(
     prm: FloatArray,
     st: FloatArray,
-    qd: FloatArray,
     routine: int,
     i: int,
-    j: int,
     ax: float,
     ay: float,
     al: float,
@@ -236,153 +269,186 @@ def _advance(
     ct: FloatArray,
     fs: FloatArray,
 ) -> float:
-    """Integrate the state over h with the routine fixed (links at constant speed).
+    """One-body contact (section 2.2, Eqs. 5-13): the disk rolls or slips on body i.
 
-    Returns the work (J) the surface friction fs (F_x, F_y, T) did over the interval.
-    """
-    for k in range(4):
-        st[S_Q + k] += qd[k] * h
-    st[S_T] += h
+    Constant acceleration over h, in two phases where the surface friction stops the
+    motion it opposes; then the disk is projected back onto body i's face at its new pose
+    (position and normal velocity) and rolling is kept at the velocity level. Returns the
+    work (J) of the surface friction fs (F_x, F_y, T)."""
     x = st[S_X]
     y = st[S_Y]
     vx = st[S_VX]
     vy = st[S_VY]
     w = st[S_W]
     radius = prm[P_R]
-    work = 0.0
-    if routine == ROUTINE_FREE:
-        # constant deceleration over h, exact in position; friction stops the motion
-        # within the step rather than reversing it
-        hv = h
-        a_dot_v = ax * vx + ay * vy
-        if a_dot_v < 0.0:
-            hv = min(h, -(vx * vx + vy * vy) / a_dot_v)
-        st[S_X] = x + vx * hv + 0.5 * ax * hv * hv
-        st[S_Y] = y + vy * hv + 0.5 * ay * hv * hv
-        if hv < h:
-            st[S_VX] = 0.0
-            st[S_VY] = 0.0
-        else:
-            st[S_VX] = vx + ax * h
-            st[S_VY] = vy + ay * h
-        hw = h
-        if al * w < 0.0:
-            hw = min(h, -w / al)
-        st[S_TH] += w * hw + 0.5 * al * hw * hw
-        st[S_W] = 0.0 if hw < h else w + al * h
-        work = fs[0] * (st[S_X] - x) + fs[1] * (st[S_Y] - y) + fs[2] * (w * hw + 0.5 * al * hw * hw)
-    elif routine == ROUTINE_ONE_STICK or routine == ROUTINE_ONE_SLIP:
-        slip_old = _slip(prm, mot, ct, i, x, y, vx, vy, w)
-        m = prm[P_M]
-        inertia = prm[P_I]
-        # the surface friction acts until the motion it opposes stops (then it is static
-        # and, with nothing else pushing along it, zero): integrate in two phases
-        hv = h
-        a_dot_v = ax * vx + ay * vy
-        if a_dot_v < 0.0 and fs[0] * vx + fs[1] * vy < 0.0:
-            hv = min(h, -(vx * vx + vy * vy) / a_dot_v)
-        px = x + vx * hv + 0.5 * ax * hv * hv
-        py = y + vy * hv + 0.5 * ay * hv * hv
-        nvx = vx + ax * hv
-        nvy = vy + ay * hv
-        work = fs[0] * (px - x) + fs[1] * (py - y)
-        rest = h - hv
-        if rest > 0.0:
-            bx = ax - fs[0] / m
-            by = ay - fs[1] / m
-            px += nvx * rest + 0.5 * bx * rest * rest
-            py += nvy * rest + 0.5 * by * rest * rest
-            nvx += bx * rest
-            nvy += by * rest
-        hw = h
-        if al * w < 0.0 and fs[2] * w < 0.0:
-            hw = min(h, -w / al)
-        dth = w * hw + 0.5 * al * hw * hw
-        nw = w + al * hw
-        work += fs[2] * dth
-        if h - hw > 0.0:
-            bw = al - fs[2] / inertia
-            dth += nw * (h - hw) + 0.5 * bw * (h - hw) * (h - hw)
-            nw += bw * (h - hw)
-        st[S_TH] += dth
-        # back onto the face of body i at its new pose
-        body_segments_at(prm, st, S_Q, seg)
-        cx, cy, _ = closest_on_segment(
-            seg[i, SEG_AX], seg[i, SEG_AY], seg[i, SEG_BX], seg[i, SEG_BY], px, py
-        )
-        dx = px - cx
-        dy = py - cy
-        dist = math.hypot(dx, dy)
-        if dist > 0.0:
-            nx = dx / dist
-            ny = dy / dist
-            reach = seg[i, SEG_RAD] + radius
-            px = cx + reach * nx
-            py = cy + reach * ny
-            om = mot[i, MOT_OMEGA]
-            vbx = -om * (py - mot[i, MOT_OY])
-            vby = om * (px - mot[i, MOT_OX])
-            vn = nx * (nvx - vbx) + ny * (nvy - vby)
-            nvx -= vn * nx
-            nvy -= vn * ny
-            # rolling is kept at the velocity level; slip that reverses sticks
-            if prm[P_FIRST_CONTACT] < 0.5:
-                tx = -ny
-                ty = nx
-                slip = tx * (nvx - vbx) + ty * (nvy - vby) - radius * (nw - om)
-                if routine == ROUTINE_ONE_STICK or slip * slip_old <= 0.0:
-                    p_t = -slip / (1.0 / m + radius * radius / inertia)
-                    nvx += p_t * tx / m
-                    nvy += p_t * ty / m
-                    nw += -radius * p_t / inertia
-        st[S_X] = px
-        st[S_Y] = py
-        st[S_VX] = nvx
-        st[S_VY] = nvy
-        st[S_W] = nw
-    elif routine == ROUTINE_PAIR_SLIP or routine == ROUTINE_CARRY:
-        if routine == ROUTINE_CARRY:
-            om = mot[i, MOT_OMEGA]
-            c = math.cos(om * h)
-            s = math.sin(om * h)
-            rx = x - mot[i, MOT_OX]
-            ry = y - mot[i, MOT_OY]
-            px = mot[i, MOT_OX] + c * rx - s * ry
-            py = mot[i, MOT_OY] + s * rx + c * ry
-            st[S_TH] += om * h
-        else:
-            px = x + vx * h + 0.5 * ax * h * h
-            py = y + vy * h + 0.5 * ay * h * h
-        body_segments_at(prm, st, S_Q, seg)
-        for _ in range(6):  # Newton on both gaps
-            disk_contacts(prm, seg, px, py, ct)
-            gi = ct[i, CT_GAP]
-            gj = ct[j, CT_GAP]
-            a11 = ct[i, CT_NX]
-            a12 = ct[i, CT_NY]
-            a21 = ct[j, CT_NX]
-            a22 = ct[j, CT_NY]
-            det = a11 * a22 - a12 * a21
-            if abs(det) < 1e-12:
-                break
-            dx = (-gi * a22 + a12 * gj) / det
-            dy = (-a11 * gj + a21 * gi) / det
-            px += dx
-            py += dy
-            if abs(dx) + abs(dy) < 1e-15:
-                break
+    slip_old = _slip(prm, mot, ct, i, x, y, vx, vy, w)
+    m = prm[P_M]
+    inertia = prm[P_I]
+    # the surface friction acts until the motion it opposes stops (then it is static
+    # and, with nothing else pushing along it, zero): integrate in two phases
+    hv = h
+    a_dot_v = ax * vx + ay * vy
+    if a_dot_v < 0.0 and fs[0] * vx + fs[1] * vy < 0.0:
+        hv = min(h, -(vx * vx + vy * vy) / a_dot_v)
+    px = x + vx * hv + 0.5 * ax * hv * hv
+    py = y + vy * hv + 0.5 * ay * hv * hv
+    nvx = vx + ax * hv
+    nvy = vy + ay * hv
+    work = fs[0] * (px - x) + fs[1] * (py - y)
+    rest = h - hv
+    if rest > 0.0:
+        bx = ax - fs[0] / m
+        by = ay - fs[1] / m
+        px += nvx * rest + 0.5 * bx * rest * rest
+        py += nvy * rest + 0.5 * by * rest * rest
+        nvx += bx * rest
+        nvy += by * rest
+    hw = h
+    if al * w < 0.0 and fs[2] * w < 0.0:
+        hw = min(h, -w / al)
+    dth = w * hw + 0.5 * al * hw * hw
+    nw = w + al * hw
+    work += fs[2] * dth
+    if h - hw > 0.0:
+        bw = al - fs[2] / inertia
+        dth += nw * (h - hw) + 0.5 * bw * (h - hw) * (h - hw)
+        nw += bw * (h - hw)
+    st[S_TH] += dth
+    # back onto the face of body i at its new pose
+    body_segments_at(prm, st, S_Q, seg)
+    cx, cy, _ = closest_on_segment(
+        seg[i, SEG_AX], seg[i, SEG_AY], seg[i, SEG_BX], seg[i, SEG_BY], px, py
+    )
+    dx = px - cx
+    dy = py - cy
+    dist = math.hypot(dx, dy)
+    if dist > 0.0:
+        nx = dx / dist
+        ny = dy / dist
+        reach = seg[i, SEG_RAD] + radius
+        px = cx + reach * nx
+        py = cy + reach * ny
+        om = mot[i, MOT_OMEGA]
+        vbx = -om * (py - mot[i, MOT_OY])
+        vby = om * (px - mot[i, MOT_OX])
+        vn = nx * (nvx - vbx) + ny * (nvy - vby)
+        nvx -= vn * nx
+        nvy -= vn * ny
+        # rolling is kept at the velocity level; slip that reverses sticks
+        if prm[P_FIRST_CONTACT] < 0.5:
+            tx = -ny
+            ty = nx
+            slip = tx * (nvx - vbx) + ty * (nvy - vby) - radius * (nw - om)
+            if routine == ROUTINE_ONE_STICK or slip * slip_old <= 0.0:
+                p_t = -slip / (1.0 / m + radius * radius / inertia)
+                nvx += p_t * tx / m
+                nvy += p_t * ty / m
+                nw += -radius * p_t / inertia
+    st[S_X] = px
+    st[S_Y] = py
+    st[S_VX] = nvx
+    st[S_VY] = nvy
+    st[S_W] = nw
+    return float(work)
+
+
+@jit
+def _two_contact_motion(
+    prm: FloatArray,
+    st: FloatArray,
+    routine: int,
+    i: int,
+    j: int,
+    ax: float,
+    ay: float,
+    h: float,
+    seg: FloatArray,
+    mot: FloatArray,
+    ct: FloatArray,
+    fs: FloatArray,
+) -> float:
+    """Two-body contact (section 2.3, Eq. 16): the disk slides along both bodies i and j
+    without rotating, or is carried in the corner of one rigidly turning finger.
+
+    The position follows the geometric path: a predicted point (constant acceleration, or
+    the rigid rotation), then Newton on both gaps; the velocity is the unique one that
+    keeps both contacts. Returns the work (J) of the surface friction fs (F_x, F_y)."""
+    x = st[S_X]
+    y = st[S_Y]
+    vx = st[S_VX]
+    vy = st[S_VY]
+    if routine == ROUTINE_CARRY:
+        om = mot[i, MOT_OMEGA]
+        c = math.cos(om * h)
+        s = math.sin(om * h)
+        rx = x - mot[i, MOT_OX]
+        ry = y - mot[i, MOT_OY]
+        px = mot[i, MOT_OX] + c * rx - s * ry
+        py = mot[i, MOT_OY] + s * rx + c * ry
+        st[S_TH] += om * h
+    else:
+        px = x + vx * h + 0.5 * ax * h * h
+        py = y + vy * h + 0.5 * ay * h * h
+    body_segments_at(prm, st, S_Q, seg)
+    for _ in range(6):  # Newton on both gaps
         disk_contacts(prm, seg, px, py, ct)
-        ok, nvx, nvy = geometric_velocity(mot, ct, i, j, px, py)
-        if not ok:
-            nvx = 0.0
-            nvy = 0.0
-        st[S_X] = px
-        st[S_Y] = py
-        st[S_VX] = nvx
-        st[S_VY] = nvy
-        st[S_W] = mot[i, MOT_OMEGA] if routine == ROUTINE_CARRY else 0.0
-        work = fs[0] * (px - x) + fs[1] * (py - y)
-    return work
+        gi = ct[i, CT_GAP]
+        gj = ct[j, CT_GAP]
+        a11 = ct[i, CT_NX]
+        a12 = ct[i, CT_NY]
+        a21 = ct[j, CT_NX]
+        a22 = ct[j, CT_NY]
+        det = a11 * a22 - a12 * a21
+        if abs(det) < 1e-12:
+            break
+        dx = (-gi * a22 + a12 * gj) / det
+        dy = (-a11 * gj + a21 * gi) / det
+        px += dx
+        py += dy
+        if abs(dx) + abs(dy) < 1e-15:
+            break
+    disk_contacts(prm, seg, px, py, ct)
+    ok, nvx, nvy = geometric_velocity(mot, ct, i, j, px, py)
+    if not ok:
+        nvx = 0.0
+        nvy = 0.0
+    st[S_X] = px
+    st[S_Y] = py
+    st[S_VX] = nvx
+    st[S_VY] = nvy
+    st[S_W] = mot[i, MOT_OMEGA] if routine == ROUTINE_CARRY else 0.0
+    return float(fs[0] * (px - x) + fs[1] * (py - y))
+
+
+@jit
+def _advance(
+    prm: FloatArray,
+    st: FloatArray,
+    ws: Workspace,
+    routine: int,
+    i: int,
+    j: int,
+    ax: float,
+    ay: float,
+    al: float,
+    h: float,
+) -> float:
+    """Integrate the state over h with the routine fixed: the links turn at constant
+    speed about their pivots (G-D), the disk moves by the routine's own integrator.
+
+    Returns the work (J) the surface friction did over the interval.
+    """
+    qd = ws.qd
+    for k in range(4):
+        st[S_Q + k] += qd[k] * h
+    st[S_T] += h
+    if routine == ROUTINE_FREE:
+        return _free_motion(st, ax, ay, al, h, ws.fs)
+    if routine == ROUTINE_ONE_STICK or routine == ROUTINE_ONE_SLIP:
+        return _one_contact_motion(prm, st, routine, i, ax, ay, al, h, ws.seg, ws.mot, ws.ct, ws.fs)
+    if routine == ROUTINE_PAIR_SLIP or routine == ROUTINE_CARRY:
+        return _two_contact_motion(prm, st, routine, i, j, ax, ay, h, ws.seg, ws.mot, ws.ct, ws.fs)
+    return 0.0  # rest, held, jammed: the disk does not move
 
 
 @jit
@@ -451,44 +517,45 @@ def _new_penetration(ct: FloatArray, gap0: FloatArray) -> bool:
     return False
 
 
-Workspace = tuple[
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    IntArray,
-    IntArray,
-    IntArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-]
+class Workspace(NamedTuple):
+    """Work arrays of one stepping context (allocated once, reused every step)."""
+
+    seg: FloatArray  # (5, 5) body segments and radii (geometry.SEG_*)
+    mot: FloatArray  # (5, 3) pivot and angular velocity of each body (geometry.MOT_*)
+    ct: FloatArray  # (5, 6) disk contact of each body (geometry.CT_*)
+    qd: FloatArray  # (4,) rad/s, joint speeds realised in the step
+    members: IntArray  # (5,) the distinct constraining contacts
+    touching: IntArray  # (5,) 1 for each body within CONTACT_TOL
+    joint_of: IntArray  # (5,) the joint moving each body (-1: none)
+    fn: FloatArray  # (5,) N, normal contact forces
+    ft: FloatArray  # (5,) N, tangential contact forces
+    fs: FloatArray  # (3,) surface friction F_x, F_y (N), T (N m)
+    eff: FloatArray  # (4,) N m, joint efforts
+    st0: FloatArray  # (N_ST,) the state at the start of an interval
+    gap0: FloatArray  # (5,) m, gaps at the start of an interval
+    q_try: FloatArray  # (4,) rad, a trial pose of the travel-limit checks
+    key: FloatArray  # (6,) the (q, x, y) that seg and ct describe (NaN: none)
 
 
 @jit_alloc
 def make_workspace() -> Workspace:
     """Work arrays for `step_ws`: allocate once per stepping context, reuse every step."""
-    return (
-        np.zeros((N_BODIES, 5)),  # seg
-        np.zeros((N_BODIES, 3)),  # mot
-        np.zeros((N_BODIES, 6)),  # ct
-        np.zeros(4),  # qd
-        np.zeros(N_BODIES, dtype=np.int64),  # members
-        np.zeros(N_BODIES, dtype=np.int64),  # touching
-        np.zeros(N_BODIES, dtype=np.int64),  # joint_of
-        np.zeros(N_BODIES),  # fn
-        np.zeros(N_BODIES),  # ft
-        np.zeros(3),  # fs
-        np.zeros(4),  # eff
-        np.zeros(N_ST),  # st0
-        np.zeros(N_BODIES),  # gap0
-        np.zeros(4),  # q_try
-        np.full(6, np.nan),  # geometry key: (q, x, y) that seg/ct describe
+    return Workspace(
+        np.zeros((N_BODIES, 5)),
+        np.zeros((N_BODIES, 3)),
+        np.zeros((N_BODIES, 6)),
+        np.zeros(4),
+        np.zeros(N_BODIES, dtype=np.int64),
+        np.zeros(N_BODIES, dtype=np.int64),
+        np.zeros(N_BODIES, dtype=np.int64),
+        np.zeros(N_BODIES),
+        np.zeros(N_BODIES),
+        np.zeros(3),
+        np.zeros(4),
+        np.zeros(N_ST),
+        np.zeros(N_BODIES),
+        np.zeros(4),
+        np.full(6, np.nan),
     )
 
 
@@ -501,12 +568,25 @@ def step(prm: FloatArray, st: FloatArray, cmd: FloatArray) -> None:
 @jit
 def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> None:
     """`step` with caller-owned work arrays (the allocation-free form the loops use)."""
-    seg, mot, ct, qd, members, touching, joint_of, fn, ft, fs, eff, st0, gap0, q_try, key = ws
+    seg = ws.seg
+    mot = ws.mot
+    ct = ws.ct
+    qd = ws.qd
+    members = ws.members
+    touching = ws.touching
+    joint_of = ws.joint_of
+    fn = ws.fn
+    ft = ws.ft
+    fs = ws.fs
+    eff = ws.eff
+    st0 = ws.st0
+    gap0 = ws.gap0
+    key = ws.key
     for b in range(N_BODIES):
         fn[b] = st[S_FN + b]
         ft[b] = st[S_FT + b]
     dt = prm[P_DT]
-    stalled = _limit_speeds(prm, st, cmd, qd, seg, q_try)
+    stalled = _limit_speeds(prm, st, cmd, qd, seg, ws.q_try)
     n_sub = _substeps(prm, st, qd)
     h_sub = dt / n_sub
     events = 0
@@ -529,7 +609,7 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
             _copy(st, st0)
             for b in range(N_BODIES):
                 gap0[b] = ct[b, CT_GAP]
-            step_work = _advance(prm, st, qd, routine, i, j, ax, ay, al, h_left, seg, mot, ct, fs)
+            step_work = _advance(prm, st, ws, routine, i, j, ax, ay, al, h_left)
             _geometry(prm, st, seg, ct, key, True)
             hit = _new_penetration(ct, gap0)
             if hit and events < MAX_EVENTS:
@@ -538,7 +618,7 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
                 for _ in range(_BISECTIONS):
                     mid = 0.5 * (lo + hi)
                     _copy(st0, st)
-                    _advance(prm, st, qd, routine, i, j, ax, ay, al, mid, seg, mot, ct, fs)
+                    _advance(prm, st, ws, routine, i, j, ax, ay, al, mid)
                     contacts_now(prm, st, seg, ct)
                     if _new_penetration(ct, gap0):
                         hi = mid
@@ -548,7 +628,7 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
                 # disk (it turns about the very point it touches, so its velocity there
                 # shows nothing) pushes a disk the routine found held: its drive stalls
                 _copy(st0, st)
-                _advance(prm, st, qd, routine, i, j, ax, ay, al, hi, seg, mot, ct, fs)
+                _advance(prm, st, ws, routine, i, j, ax, ay, al, hi)
                 contacts_now(prm, st, seg, ct)
                 stopped = 0
                 for b in range(N_BODIES):
@@ -569,7 +649,7 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
                     events += 1
                     continue
                 _copy(st0, st)
-                step_work = _advance(prm, st, qd, routine, i, j, ax, ay, al, lo, seg, mot, ct, fs)
+                step_work = _advance(prm, st, ws, routine, i, j, ax, ay, al, lo)
                 key[0] = np.nan  # seg/ct no longer describe st
                 events += 1
                 work += step_work
