@@ -48,6 +48,10 @@
     dt: 0.001                     # s, time step (sim_node steps at 1/dt Hz of sim time)
     t_max: 10.0                   # s, time cap of one trial
     first_contact: impulse        # impulse | paper
+    # options (docs/MODEL.md, Options)
+    end_shape_lower: round        # links A, B: round (capsules) | square (flat-ended bars)
+    end_shape_upper: round        # links C, D: round | square
+    finger_interference: "off"    # off | on: the links of the two fingers collide
     # sim_node only (grasp_controller ignores them). Kept in the /** section: a
     # node-named section would take precedence over `-p` overrides on the command line.
     mode: realtime                # realtime | lockstep

@@ -46,3 +46,7 @@ simulation:
   dt: 0.001          # s, integration time increment
   t_max: 10.0        # s, time cap of one trial
   first_contact: impulse  # impulse | paper (first-contact velocities, MODEL-NOTES item 2)
+  # options (docs/MODEL.md, Options; the defaults are the paper's study)
+  end_shape_lower: round      # links A, B: round (capsules) | square (flat-ended bars)
+  end_shape_upper: round      # links C, D: round | square
+  finger_interference: "off"  # off | on: the links of the two fingers collide

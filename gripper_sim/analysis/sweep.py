@@ -101,7 +101,13 @@ POINTS_FILE = "points.jsonl"
 INDEX_FILE = "sweep.json"
 MAX_POINTS = 100_000
 
-_STRING_FIELDS = ("first_contact", "torque_reference")
+_STRING_FIELDS = (
+    "first_contact",
+    "torque_reference",
+    "end_shape_lower",
+    "end_shape_upper",
+    "finger_interference",
+)
 _OPTIONAL_FIELDS = ("F_r", "mass")
 _NONE_WORDS = ("none", "null")
 

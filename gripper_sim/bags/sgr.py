@@ -49,7 +49,13 @@ TRIAL_TOPIC = "/trial_id"
 ON_GRID_TOL = 1e-6
 _REASON_CODES = {text: code for code, text in REASONS.items()}
 _FIELDS = tuple(f.name for f in dataclasses.fields(GraspInputs))
-_STRING_FIELDS = ("torque_reference", "first_contact")
+_STRING_FIELDS = (
+    "torque_reference",
+    "first_contact",
+    "end_shape_lower",
+    "end_shape_upper",
+    "finger_interference",
+)
 
 
 @dataclass(frozen=True)

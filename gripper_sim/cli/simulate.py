@@ -80,7 +80,13 @@ _ALIASES: dict[str, tuple[str, ...]] = {
     "T": ("T_A", "T_B", "T_C", "T_D"),
 }
 _ALIAS_UNITS = {"omega": "rad/s", "E": "length", "T": "N m"}
-_STRING_FIELDS = ("first_contact", "torque_reference")
+_STRING_FIELDS = (
+    "first_contact",
+    "torque_reference",
+    "end_shape_lower",
+    "end_shape_upper",
+    "finger_interference",
+)
 _OPTIONAL_FIELDS = ("F_r", "mass")
 _YAML_SECTIONS = ("hand", "object", "friction", "simulation", "start")
 _NONE_WORDS = ("none", "null", "~", "")

@@ -1,9 +1,12 @@
-"""Hand geometry: link poses, body motions and disk-capsule contacts (G-S routines).
+"""Hand geometry: link poses, body motions and disk-link contacts (G-S routines).
 
-Shapes (MODEL-NOTES item 3): each link is a capsule, the segment joint-to-tip swept by a
-disc of radius E (the finger's half thickness), so the grasping faces sit E off the link
-axis and tips and joints are rounded. The palm is the capsule of the segment between the
-lower joints, radius P_O: its face lies P_O off the joint line, its ends are rounded.
+Shapes (docs/MODEL.md, link shape): by default each link is a capsule, the segment
+joint-to-tip swept by a disc of radius E (the finger's half thickness), so the grasping
+faces sit E off the link axis and tips and joints are rounded. With the `square` end shape
+(per link pair, lower and upper) a link is the flat-ended bar of thickness 2 E whose ends
+lie at its joint and at its length: a rectangle with sharp corners. The palm is always the
+capsule of the segment between the lower joints, radius P_O: its face lies P_O off the
+joint line, its ends are rounded.
 
 Frame `palm`: origin at the palm centre, +x towards finger 1's lower joint, +y into the
 workspace. Finger 1 (links A, C) closes counter-clockwise, finger 2 (B, D) clockwise;
@@ -25,9 +28,12 @@ from .layout import (
     BODY_C,
     BODY_D,
     BODY_PALM,
+    END_SQUARE,
     N_BODIES,
     P_E1,
     P_E2,
+    P_END_LOWER,
+    P_END_UPPER,
     P_LL,
     P_LU,
     P_P,
@@ -54,6 +60,9 @@ __all__ = [
     "body_segments_at",
     "body_motions",
     "closest_on_segment",
+    "closest_on_bar",
+    "is_square",
+    "disk_contact_square",
     "disk_contacts",
     "segment_distance",
     "body_velocity",
@@ -188,10 +197,88 @@ def closest_on_segment(
 
 
 @jit_inline
+def is_square(prm: FloatArray, b: int) -> bool:
+    """True when body b is a flat-ended bar (a link of the `square` end shape)."""
+    if b == BODY_A or b == BODY_B:
+        return bool(prm[P_END_LOWER] == END_SQUARE)
+    if b == BODY_C or b == BODY_D:
+        return bool(prm[P_END_UPPER] == END_SQUARE)
+    return False
+
+
+@jit_inline
+def closest_on_bar(
+    seg: FloatArray, b: int, px: float, py: float
+) -> tuple[float, float, bool, bool, float, float, float]:
+    """Closest point of the flat-ended bar b (the rectangle of half-width SEG_RAD around
+    the segment a-b) to p.
+
+    Returns (cx, cy, corner, inside, depth, fnx, fny): the closest point, whether it is one
+    of the four corners, whether p lies inside the bar and, if so, its depth below the
+    nearest side and that side's outward unit normal."""
+    ax = seg[b, SEG_AX]
+    ay = seg[b, SEG_AY]
+    dx = seg[b, SEG_BX] - ax
+    dy = seg[b, SEG_BY] - ay
+    length = math.hypot(dx, dy)
+    hw = seg[b, SEG_RAD]
+    ex = dx / length
+    ey = dy / length
+    rx = px - ax
+    ry = py - ay
+    u = rx * ex + ry * ey  # along the bar, from its joint end
+    v = -rx * ey + ry * ex  # across, +v on the left of a -> b
+    cu = min(max(u, 0.0), length)
+    cv = min(max(v, -hw), hw)
+    inside = 0.0 < u < length and -hw < v < hw
+    if inside:
+        depth = hw - abs(v)
+        fu = 0.0
+        fv = 1.0 if v >= 0.0 else -1.0
+        if u < depth:
+            depth = u
+            fu = -1.0
+            fv = 0.0
+        if length - u < depth:
+            depth = length - u
+            fu = 1.0
+            fv = 0.0
+        return px, py, False, True, depth, fu * ex - fv * ey, fu * ey + fv * ex
+    corner = (u <= 0.0 or u >= length) and (v <= -hw or v >= hw)
+    return ax + cu * ex - cv * ey, ay + cu * ey + cv * ex, corner, False, 0.0, 0.0, 0.0
+
+
+@jit_inline
+def disk_contact_square(
+    seg: FloatArray, b: int, px: float, py: float, radius: float
+) -> tuple[float, float, float, float]:
+    """(gap m, nx, ny, kappa 1/m) of a disk of `radius` centred at p with the bar b: the
+    normal points from the bar into the disk; kappa is 1/R at a corner, 0 on a side."""
+    cx, cy, corner, inside, depth, fnx, fny = closest_on_bar(seg, b, px, py)
+    if inside:  # deep overlap: out through the nearest side
+        return -depth - radius, fnx, fny, 0.0
+    dx = px - cx
+    dy = py - cy
+    dist = math.hypot(dx, dy)
+    if dist > 0.0:
+        return dist - radius, dx / dist, dy / dist, (1.0 / radius if corner else 0.0)
+    return -radius, 0.0, 1.0, 0.0  # centre on the outline: any normal will do
+
+
+@jit_inline
 def disk_contacts(prm: FloatArray, seg: FloatArray, px: float, py: float, ct: FloatArray) -> None:
     """Fill `ct` (5 x 6): gap, normal, rim contact point and end curvature for each body."""
     radius = prm[P_R]
     for b in range(N_BODIES):
+        if is_square(prm, b):
+            gap, nx, ny, kappa = disk_contact_square(seg, b, px, py, radius)
+            ct[b, CT_GAP] = gap
+            ct[b, CT_NX] = nx
+            ct[b, CT_NY] = ny
+            ct[b, CT_PX] = px - radius * nx
+            ct[b, CT_PY] = py - radius * ny
+            ct[b, CT_KAPPA] = kappa
+            continue
         cx, cy, s = closest_on_segment(
             seg[b, SEG_AX], seg[b, SEG_AY], seg[b, SEG_BX], seg[b, SEG_BY], px, py
         )

@@ -31,7 +31,13 @@ P_WS_RADIUS = 29  # m, workspace radius S/2
 P_Q0 = 30  # rad, initial closing coordinates at 30..33
 P_X0 = 34  # m, initial object centre x_i
 P_Y0 = 35  # m, initial object centre y_i
-N_PRM = 36
+P_END_LOWER = 36  # end shape of the lower links A, B (END_ROUND or END_SQUARE)
+P_END_UPPER = 37  # end shape of the upper links C, D
+P_INTERFERENCE = 38  # 1 = finger interference checks on (links of the two fingers collide)
+N_PRM = 39
+
+END_ROUND = 0  # capsule: the link axis swept by a disc of radius E (rounded ends)
+END_SQUARE = 1  # flat-ended bar of thickness 2 E, ends at the joint and at the link length
 
 # ---------------------------------------------------------------- state array `st`
 S_T = 0  # s
@@ -56,7 +62,9 @@ S_MAXPEN = 53  # m, largest penetration seen at the end of any step so far (>= 0
 S_FRICTION_POWER = 54  # W, power of the surface friction in the last step (<= 0)
 S_STEPS = 55  # number of steps taken
 S_ROUTINE_MASK = 56  # bit mask of every routine that ran within the last step
-N_ST = 57
+S_BLOCKED = 57  # bit mask of joints stopped by finger interference in the last step
+S_BLOCKER = 58  # per joint at 58..61: bit mask of the bodies it collided with (or 0)
+N_ST = 62
 
 # ---------------------------------------------------------------- drive array `drv`
 D_PHASE = 0  # phase of finger 1 and finger 2 at 0..1 (PHASE_*)

@@ -40,21 +40,28 @@ from .geometry import (
     body_segments,
     body_segments_at,
     closest_on_segment,
+    disk_contact_square,
     disk_contacts,
+    is_square,
     min_gap,
     segment_distance,
 )
+from .interference import N_PAIRS, interference_speeds, pair_active, pair_gap
 from .jit import jit, jit_alloc, jit_inline
 from .layout import (
     BODY_PALM,
     CONTACT_TOL,
+    END_ROUND,
     N_BODIES,
     N_ST,
     P_DT,
     P_E1,
     P_E2,
+    P_END_LOWER,
+    P_END_UPPER,
     P_FIRST_CONTACT,
     P_I,
+    P_INTERFERENCE,
     P_LL,
     P_LU,
     P_M,
@@ -109,10 +116,28 @@ def contacts_now(prm: FloatArray, st: FloatArray, seg: FloatArray, ct: FloatArra
 
 
 @jit
-def _finger_pose_allowed(prm: FloatArray, q: FloatArray, seg: FloatArray, f: int) -> bool:
+def _square_pose_allowed(
+    prm: FloatArray, q: FloatArray, seg: FloatArray, poly: FloatArray, f: int
+) -> bool:
+    """`_finger_pose_allowed` when a link pair has flat ends: the exact gaps of finger f's
+    upper link with the palm, its lower link's far end with the palm and its upper link's
+    tip with its lower link (the pairs of gripper_sim.core.interference) are >= 0."""
+    body_segments(prm, q, seg)
+    for p in (4 + f, 6 + f, 8 + f):
+        if pair_active(prm, q, 0, p) and pair_gap(prm, seg, p, poly) < 0.0:
+            return False
+    return True
+
+
+@jit
+def _finger_pose_allowed(
+    prm: FloatArray, q: FloatArray, seg: FloatArray, poly: FloatArray, f: int
+) -> bool:
     """Finger f at joint coordinates q keeps its links off the palm and its upper link
     off its own lower link (travel limits of the real mechanism; the links of different
     fingers may overlap, section 5)."""
+    if prm[P_END_LOWER] != END_ROUND or prm[P_END_UPPER] != END_ROUND:
+        return _square_pose_allowed(prm, q, seg, poly, f)
     e = prm[P_E1] if f == 0 else prm[P_E2]
     clearance = e + prm[P_PO]
     y_mid = prm[P_LL] * math.sin(q[f])
@@ -160,15 +185,12 @@ def _finger_pose_allowed(prm: FloatArray, q: FloatArray, seg: FloatArray, f: int
 
 
 @jit
-def _limit_speeds(
-    prm: FloatArray,
-    st: FloatArray,
-    cmd: FloatArray,
-    qd: FloatArray,
-    seg: FloatArray,
-    q_try: FloatArray,
-) -> int:
-    """Commanded speeds reduced to respect travel limits; returns the limit-stall mask."""
+def _limit_speeds(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> int:
+    """Commanded speeds reduced to respect travel limits and, with finger interference
+    on, the hand's own bodies (gripper_sim.core.interference); returns the stall mask."""
+    qd = ws.qd
+    seg = ws.seg
+    q_try = ws.q_try
     dt = prm[P_DT]
     stalled = 0
     for jn in range(4):
@@ -185,6 +207,10 @@ def _limit_speeds(
     for f in range(2):
         if qd[f] != 0.0 and qd[f + 2] != 0.0:
             qd[f + 2] = 0.0  # one actuator per finger: the lower joint wins
+    if prm[P_INTERFERENCE] != 0.0:  # every pair of bodies of the hand, to the first touch
+        return stalled | interference_speeds(
+            prm, st, qd, True, q_try, ws.hseg, ws.poly, ws.pair_gap, ws.scale
+        )
     # links must not swing into the palm or fold onto their own finger: travel limits too
     for jn in range(4):
         if qd[jn] > 0.0:
@@ -192,10 +218,10 @@ def _limit_speeds(
             for k in range(4):
                 q_try[k] = st[S_Q + k]
             q_try[jn] += qd[jn] * dt
-            if not _finger_pose_allowed(prm, q_try, seg, f):
+            if not _finger_pose_allowed(prm, q_try, seg, ws.poly, f):
                 for k in range(4):
                     q_try[k] = st[S_Q + k]
-                if _finger_pose_allowed(prm, q_try, seg, f):
+                if _finger_pose_allowed(prm, q_try, seg, ws.poly, f):
                     qd[jn] = 0.0
                     stalled |= 1 << jn
     return stalled
@@ -316,6 +342,13 @@ def _one_contact_motion(
     st[S_TH] += dth
     # back onto the face of body i at its new pose
     body_segments_at(prm, st, S_Q, seg)
+    if is_square(prm, i):
+        gap, nx, ny, _ = disk_contact_square(seg, i, px, py, radius)
+        px -= gap * nx
+        py -= gap * ny
+        return _one_contact_velocity(
+            prm, st, routine, i, mot, px, py, nx, ny, nvx, nvy, nw, slip_old, work
+        )
     cx, cy, _ = closest_on_segment(
         seg[i, SEG_AX], seg[i, SEG_AY], seg[i, SEG_BX], seg[i, SEG_BY], px, py
     )
@@ -328,22 +361,54 @@ def _one_contact_motion(
         reach = seg[i, SEG_RAD] + radius
         px = cx + reach * nx
         py = cy + reach * ny
-        om = mot[i, MOT_OMEGA]
-        vbx = -om * (py - mot[i, MOT_OY])
-        vby = om * (px - mot[i, MOT_OX])
-        vn = nx * (nvx - vbx) + ny * (nvy - vby)
-        nvx -= vn * nx
-        nvy -= vn * ny
-        # rolling is kept at the velocity level; slip that reverses sticks
-        if prm[P_FIRST_CONTACT] < 0.5:
-            tx = -ny
-            ty = nx
-            slip = tx * (nvx - vbx) + ty * (nvy - vby) - radius * (nw - om)
-            if routine == ROUTINE_ONE_STICK or slip * slip_old <= 0.0:
-                p_t = -slip / (1.0 / m + radius * radius / inertia)
-                nvx += p_t * tx / m
-                nvy += p_t * ty / m
-                nw += -radius * p_t / inertia
+        return _one_contact_velocity(
+            prm, st, routine, i, mot, px, py, nx, ny, nvx, nvy, nw, slip_old, work
+        )
+    st[S_X] = px
+    st[S_Y] = py
+    st[S_VX] = nvx
+    st[S_VY] = nvy
+    st[S_W] = nw
+    return float(work)
+
+
+@jit_inline
+def _one_contact_velocity(
+    prm: FloatArray,
+    st: FloatArray,
+    routine: int,
+    i: int,
+    mot: FloatArray,
+    px: float,
+    py: float,
+    nx: float,
+    ny: float,
+    nvx: float,
+    nvy: float,
+    nw: float,
+    slip_old: float,
+    work: float,
+) -> float:
+    """Store the disk at p on body i's face (normal n): the normal relative velocity
+    removed, rolling kept at the velocity level (slip that reverses sticks)."""
+    radius = prm[P_R]
+    m = prm[P_M]
+    inertia = prm[P_I]
+    om = mot[i, MOT_OMEGA]
+    vbx = -om * (py - mot[i, MOT_OY])
+    vby = om * (px - mot[i, MOT_OX])
+    vn = nx * (nvx - vbx) + ny * (nvy - vby)
+    nvx -= vn * nx
+    nvy -= vn * ny
+    if prm[P_FIRST_CONTACT] < 0.5:
+        tx = -ny
+        ty = nx
+        slip = tx * (nvx - vbx) + ty * (nvy - vby) - radius * (nw - om)
+        if routine == ROUTINE_ONE_STICK or slip * slip_old <= 0.0:
+            p_t = -slip / (1.0 / m + radius * radius / inertia)
+            nvx += p_t * tx / m
+            nvy += p_t * ty / m
+            nw += -radius * p_t / inertia
     st[S_X] = px
     st[S_Y] = py
     st[S_VX] = nvx
@@ -535,6 +600,10 @@ class Workspace(NamedTuple):
     gap0: FloatArray  # (5,) m, gaps at the start of an interval
     q_try: FloatArray  # (4,) rad, a trial pose of the travel-limit checks
     key: FloatArray  # (6,) the (q, x, y) that seg and ct describe (NaN: none)
+    hseg: FloatArray  # (5, 5) body segments of the interference checks' trial poses
+    poly: FloatArray  # (2, 4, 2) m, the cores of two bodies (interference.pair_gap)
+    pair_gap: FloatArray  # (N_PAIRS,) m, gaps of the hand's pairs at the step's start
+    scale: FloatArray  # (8,) joint speed factors of the interference rule
 
 
 @jit_alloc
@@ -556,6 +625,10 @@ def make_workspace() -> Workspace:
         np.zeros(N_BODIES),
         np.zeros(4),
         np.full(6, np.nan),
+        np.zeros((N_BODIES, 5)),
+        np.zeros((2, 4, 2)),
+        np.zeros(N_PAIRS),
+        np.zeros(8),
     )
 
 
@@ -586,7 +659,7 @@ def step_ws(prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace) -> 
         fn[b] = st[S_FN + b]
         ft[b] = st[S_FT + b]
     dt = prm[P_DT]
-    stalled = _limit_speeds(prm, st, cmd, qd, seg, ws.q_try)
+    stalled = _limit_speeds(prm, st, cmd, ws)
     n_sub = _substeps(prm, st, qd)
     h_sub = dt / n_sub
     events = 0

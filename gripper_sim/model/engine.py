@@ -29,7 +29,7 @@ from ..core.trial import (
     start_clearance,
 )
 from ..errors import InputError
-from .params import BODY_NAMES, GraspInputs
+from .params import BODY_NAMES, JOINT_NAMES, GraspInputs
 
 __all__ = [
     "OUTCOMES",
@@ -47,6 +47,7 @@ __all__ = [
     "contact_bodies",
     "classify_pose",
     "routine_names",
+    "blocked_names",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -118,6 +119,9 @@ def pack_params(inputs: GraspInputs) -> FloatArray:
     prm[L.P_Q0 : L.P_Q0 + 4] = inputs.q_initial
     prm[L.P_X0] = inputs.x_i
     prm[L.P_Y0] = inputs.y_i
+    prm[L.P_END_LOWER] = L.END_SQUARE if inputs.end_shape_lower == "square" else L.END_ROUND
+    prm[L.P_END_UPPER] = L.END_SQUARE if inputs.end_shape_upper == "square" else L.END_ROUND
+    prm[L.P_INTERFERENCE] = 1.0 if inputs.finger_interference == "on" else 0.0
     return prm
 
 
@@ -159,6 +163,9 @@ class RoutineLogEntry:
     routine: str  # the routines that ran in the step, joined by "+"
     contacts: tuple[str, ...]
     phases: tuple[str, str]
+    #: finger interference: "joint_C by D" for each joint a collision with another body
+    #: of the hand stopped in the step (empty with the option off)
+    blocked: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -184,6 +191,7 @@ class Trial:
     contact_normal: FloatArray  # (n, 5, 2), unit, into the object
     phase: npt.NDArray[np.int64]  # (n, 2) drive phase of finger 1 and 2
     stall: npt.NDArray[np.int64]  # bit mask of joints stalled in the step
+    blocked: npt.NDArray[np.int64]  # (n, 4) per joint: bodies of the hand it ran into
     friction_power: FloatArray  # W, surface friction power (<= 0)
     outcome: str
     reason: str
@@ -233,6 +241,7 @@ class Trial:
                     "routine": e.routine,
                     "contacts": list(e.contacts),
                     "phases": list(e.phases),
+                    **({"blocked": list(e.blocked)} if e.blocked else {}),
                 }
                 for e in self.routine_log
             ],
@@ -245,16 +254,37 @@ def routine_names(mask: int) -> str:
     return "+".join(names) if names else ROUTINES[L.ROUTINE_REST]
 
 
+def blocked_names(blockers: npt.ArrayLike) -> tuple[str, ...]:
+    """The text "joint_X by Y" for each joint whose body-mask entry in `blockers` (4,) is set."""
+    row = np.asarray(blockers, dtype=np.int64)
+    return tuple(
+        f"{JOINT_NAMES[jn]} by {'+'.join(contact_bodies(int(row[jn])))}"
+        for jn in range(4)
+        if int(row[jn])
+    )
+
+
 def _routine_log(
     t: FloatArray,
     routines: npt.NDArray[np.int64],
     contact: npt.NDArray[np.int64],
     phase: npt.NDArray[np.int64],
+    blocked: npt.NDArray[np.int64],
 ) -> tuple[RoutineLogEntry, ...]:
     log: list[RoutineLogEntry] = []
-    key_prev: tuple[int, int, int, int] | None = None
+    key_prev: tuple[int, ...] | None = None
     for k in range(1, len(t)):
-        key = (int(routines[k]), int(contact[k]), int(phase[k, 0]), int(phase[k, 1]))
+        b = blocked[k]
+        key = (
+            int(routines[k]),
+            int(contact[k]),
+            int(phase[k, 0]),
+            int(phase[k, 1]),
+            int(b[0]),
+            int(b[1]),
+            int(b[2]),
+            int(b[3]),
+        )
         if key != key_prev:
             log.append(
                 RoutineLogEntry(
@@ -262,6 +292,7 @@ def _routine_log(
                     routine=routine_names(key[0]),
                     contacts=tuple(contact_bodies(key[1])),
                     phases=(PHASES[key[2]], PHASES[key[3]]),
+                    blocked=blocked_names(b),
                 )
             )
             key_prev = key
@@ -287,6 +318,7 @@ def simulate(inputs: GraspInputs | None = None, **changes: Any) -> Trial:
     contact = st[:, L.S_CONTACT].astype(np.int64)
     routine = st[:, L.S_ROUTINE].astype(np.int64)
     t = st[:, L.S_T].copy()
+    blocked = st[:, L.S_BLOCKER : L.S_BLOCKER + 4].astype(np.int64)
     return Trial(
         inputs=base,
         t=t,
@@ -307,6 +339,7 @@ def simulate(inputs: GraspInputs | None = None, **changes: Any) -> Trial:
         contact_normal=st[:, L.S_NRM : L.S_NRM + 10].reshape(-1, 5, 2).copy(),
         phase=phase,
         stall=st[:, L.S_STALL].astype(np.int64),
+        blocked=blocked,
         friction_power=st[:, L.S_FRICTION_POWER].copy(),
         outcome=OUTCOMES[int(outcome)],
         reason=REASONS[int(reason)],
@@ -314,7 +347,9 @@ def simulate(inputs: GraspInputs | None = None, **changes: Any) -> Trial:
         final_contact=int(mask),
         max_penetration=float(st[-1, L.S_MAXPEN]),
         steps=int(steps),
-        routine_log=_routine_log(t, st[:, L.S_ROUTINE_MASK].astype(np.int64), contact, phase),
+        routine_log=_routine_log(
+            t, st[:, L.S_ROUTINE_MASK].astype(np.int64), contact, phase, blocked
+        ),
     )
 
 

@@ -26,6 +26,7 @@ from ..errors import InputError
 
 __all__ = [
     "GraspInputs",
+    "CHOICES",
     "JOINT_NAMES",
     "BODY_NAMES",
     "FIELD_UNITS",
@@ -42,6 +43,17 @@ G_STANDARD = 9.81  # m/s^2
 
 FirstContact = Literal["impulse", "paper"]
 TorqueReference = Literal["S", "P"]
+EndShape = Literal["round", "square"]
+Switch = Literal["off", "on"]
+
+#: The fields whose values are words, with the words each allows.
+CHOICES: dict[str, tuple[str, ...]] = {
+    "torque_reference": ("S", "P"),
+    "first_contact": ("impulse", "paper"),
+    "end_shape_lower": ("round", "square"),
+    "end_shape_upper": ("round", "square"),
+    "finger_interference": ("off", "on"),
+}
 
 #: Unit of each field: "length" (m inside, mm in paper units), "angle" (rad / deg), or a
 #: plain unit string that is the same in both systems.
@@ -81,6 +93,9 @@ FIELD_UNITS: dict[str, str] = {
     "dt": "s",
     "t_max": "s",
     "first_contact": "impulse|paper",
+    "end_shape_lower": "round|square",
+    "end_shape_upper": "round|square",
+    "finger_interference": "off|on",
 }
 
 
@@ -143,6 +158,10 @@ class GraspInputs:
     dt: float = 0.001  # s
     t_max: float = 10.0  # s, time cap
     first_contact: FirstContact = "impulse"
+    # options (docs/MODEL.md, Options)
+    end_shape_lower: EndShape = "round"  # links A, B: capsules, or flat-ended bars
+    end_shape_upper: EndShape = "round"  # links C, D
+    finger_interference: Switch = "off"  # "on": the links of the two fingers collide
 
     def __post_init__(self) -> None:
         self._validate()
@@ -310,7 +329,13 @@ class GraspInputs:
             if f.name.startswith("_"):
                 continue
             v = getattr(self, f.name)
-            if f.name in ("first_contact", "torque_reference"):
+            if f.name in CHOICES:
+                if f.name == "finger_interference" and isinstance(v, bool):
+                    v = "on" if v else "off"  # YAML 1.1 reads a bare on/off as a boolean
+                    object.__setattr__(self, f.name, v)
+                if v not in CHOICES[f.name]:
+                    allowed = " or ".join(repr(c) for c in CHOICES[f.name])
+                    raise InputError(f.name, v, f"must be {allowed}")
                 continue
             if v is None and f.name in ("F_r", "mass"):
                 continue
@@ -361,6 +386,10 @@ class GraspInputs:
             raise InputError("q_max_lower", self.q_max_lower, "must satisfy 0 < q <= pi")
         if not 0.0 < self.q_max_upper <= math.pi:
             raise InputError("q_max_upper", self.q_max_upper, "must satisfy 0 < q <= pi")
+        if self.end_shape_upper == "square" and self.L_U <= 0.0:
+            raise InputError(
+                "end_shape_upper", self.end_shape_upper, "'square' needs an upper link (L_U > 0)"
+            )
         r_ws = self.workspace_radius
         if self.y_i < 0.0 or math.hypot(self.x_i, self.y_i) > r_ws:
             raise InputError(

@@ -36,7 +36,15 @@ FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(GraspInputs))
 START_FIELDS: frozenset[str] = frozenset({"x_i", "y_i"})
 #: Fields whose `None` is written 0.0 on the ROS side.
 OPTIONAL_FIELDS: frozenset[str] = frozenset({"F_r", "mass"})
-STRING_FIELDS: frozenset[str] = frozenset({"torque_reference", "first_contact"})
+STRING_FIELDS: frozenset[str] = frozenset(
+    {
+        "torque_reference",
+        "first_contact",
+        "end_shape_lower",
+        "end_shape_upper",
+        "finger_interference",
+    }
+)
 
 _UNIT = {"length": "m", "angle": "rad"}
 
@@ -76,6 +84,9 @@ DOC: dict[str, tuple[str, str]] = {
     "dt": ("time step", "0 < dt <= 0.01, t_max/dt <= 5e6"),
     "t_max": ("time cap of one trial", "> 0"),
     "first_contact": ("first-contact velocity model", "'impulse' or 'paper'"),
+    "end_shape_lower": ("end shape of the lower links A, B", "'round' or 'square'"),
+    "end_shape_upper": ("end shape of the upper links C, D", "'round' or 'square' (L_U > 0)"),
+    "finger_interference": ("links of the two fingers collide", "'off' or 'on'"),
 }
 
 
