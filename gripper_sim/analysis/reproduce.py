@@ -31,6 +31,7 @@ from ..core import layout as L
 from ..model.engine import Trial, simulate
 from ..model.params import GraspInputs
 from .optimize import sign_test
+from .options_study import options_section
 from .sgr import SGRResult, compute_sgr, grid_starts, q_grasp
 from .sweep import (
     SCHEDULER_ENV,
@@ -2890,6 +2891,7 @@ def render_document(
     for g in _guidelines(a):
         w(f"* {g}")
     w("")
+    out.extend(options_section(c))  # link end shapes and finger interference
     w("## What the model does that the paper does not say")
     w("")
     for note in _observations(a):

@@ -7,7 +7,8 @@ Frame tree (root and display frame `palm`, z up out of the table)::
     palm -> object                  (the disk: (x, y), yaw theta)
 
 Each link frame has its x axis along the link, from its joint, so the link is the capsule
-(0, 0)-(L, 0) of radius E in its own frame. The hand markers (`hand_markers_cdr`) are
+(0, 0)-(L, 0) of radius E in its own frame (a box of 0..L by 2E for the `square` end
+shape, whose end cylinders are then shrunk to nothing). The hand markers (`hand_markers_cdr`) are
 therefore constant for a trial, frame-locked to their frames and moved by /tf; the
 contact markers (`contact_markers_cdr`) carry the per-tick part: a force arrow per
 touching body and the drive phase as text. Nothing here imports rclpy: the recorder, the
@@ -165,14 +166,18 @@ Pose10 = tuple[float, float, float, float, float, float, float, float, float, fl
 MarkerSpec = tuple[str, str, int, int, tuple[float, float, float, float]]  # frame ns id type rgba
 
 
-def _capsule_parts(length: float, radius: float, h: float, x0: float = 0.0) -> list[Pose10]:
-    """Box and end cylinders of the capsule (x0, 0)-(x0 + length, 0) of `radius`, height h."""
+def _capsule_parts(
+    length: float, radius: float, h: float, x0: float = 0.0, square: bool = False
+) -> list[Pose10]:
+    """Box and end cylinders of the capsule (x0, 0)-(x0 + length, 0) of `radius`, height h;
+    for a flat-ended bar (`square`) the box alone, the end cylinders shrunk to nothing."""
     d = max(2.0 * radius, 1e-6)
     z = 0.5 * h
+    e = 1e-6 if square else d  # m, diameter of the end cylinders
     return [
         (x0 + 0.5 * length, 0.0, z, 0.0, 0.0, 0.0, 1.0, max(length, 1e-6), d, h),
-        (x0, 0.0, z, 0.0, 0.0, 0.0, 1.0, d, d, h),
-        (x0 + length, 0.0, z, 0.0, 0.0, 0.0, 1.0, d, d, h),
+        (x0, 0.0, z, 0.0, 0.0, 0.0, 1.0, e, e, h),
+        (x0 + length, 0.0, z, 0.0, 0.0, 0.0, 1.0, e, e, h),
     ]
 
 
@@ -211,13 +216,15 @@ def hand_markers_cdr(inputs: GraspInputs, t: tuple[int, int]) -> bytes:
     h = inputs.H
     half_p = 0.5 * inputs.P
     poses = _capsule_parts(inputs.P, inputs.P_O, h, x0=-half_p)
-    for length, radius in (
-        (inputs.L_L, inputs.E_1),
-        (inputs.L_U, inputs.E_1),
-        (inputs.L_L, inputs.E_2),
-        (inputs.L_U, inputs.E_2),
+    lower_square = inputs.end_shape_lower == "square"
+    upper_square = inputs.end_shape_upper == "square"
+    for length, radius, square in (
+        (inputs.L_L, inputs.E_1, lower_square),
+        (inputs.L_U, inputs.E_1, upper_square),
+        (inputs.L_L, inputs.E_2, lower_square),
+        (inputs.L_U, inputs.E_2, upper_square),
     ):
-        poses += _capsule_parts(length, radius, h)
+        poses += _capsule_parts(length, radius, h, square=square)
     r = inputs.R
     poses.append((0.0, 0.0, 0.5 * h, 0.0, 0.0, 0.0, 1.0, 2.0 * r, 2.0 * r, h))
     poses.append((0.5 * r, 0.0, h + 0.001, 0.0, 0.0, 0.0, 1.0, r, 0.1 * r, 0.002))

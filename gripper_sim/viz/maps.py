@@ -14,9 +14,9 @@ from matplotlib.patches import Patch, Polygon, Rectangle
 
 from ..analysis.sgr import SGRResult
 from ..core import layout as L
-from ..core.geometry import SEG_AX, SEG_AY, SEG_BX, SEG_BY, SEG_RAD, body_segments
+from ..core.geometry import body_segments
 from ..model.engine import pack_params
-from .plots import capsule_outline
+from .plots import body_outline
 
 __all__ = ["OUTCOME_COLOURS", "draw_open_hand", "plot_sgr_map", "plot_sweep"]
 
@@ -42,9 +42,7 @@ def draw_open_hand(ax: Axes, result: SGRResult) -> None:
     seg = np.zeros((5, 5))
     body_segments(prm, np.asarray(inputs.q_initial, dtype=np.float64), seg)
     for b in range(5):
-        outline = capsule_outline(
-            (seg[b, SEG_AX], seg[b, SEG_AY]), (seg[b, SEG_BX], seg[b, SEG_BY]), seg[b, SEG_RAD]
-        )
+        outline = body_outline(inputs, seg, b)
         colour = "#4a4a4a" if b == 4 else "#1f4e79"
         ax.add_patch(Polygon(outline * MM, closed=True, fc=colour, ec="black", lw=0.6, zorder=3))
     r = inputs.workspace_radius * MM

@@ -153,6 +153,28 @@ def _force_scale(fmax: float, span_mm: float) -> float:
     return _nice_floor(0.15 * span_mm / fmax)
 
 
+def bar_outline(a: Sequence[float], b: Sequence[float], half: float) -> FloatArray:
+    """Closed outline (4 x 2) of the flat-ended bar of half thickness `half` along a-b."""
+    ax_, ay = float(a[0]), float(a[1])
+    bx, by = float(b[0]), float(b[1])
+    length = math.hypot(bx - ax_, by - ay)
+    nx, ny = (-(by - ay) / length * half, (bx - ax_) / length * half) if length else (0.0, half)
+    return np.array(
+        [[ax_ - nx, ay - ny], [bx - nx, by - ny], [bx + nx, by + ny], [ax_ + nx, ay + ny]]
+    )
+
+
+def body_outline(inputs: GraspInputs, seg: FloatArray, b: int, scale: float = 1.0) -> FloatArray:
+    """Outline of body b (0-3 the links A-D, 4 the palm) at the pose `seg`, times `scale`:
+    a capsule, or a flat-ended bar for a link of the `square` end shape."""
+    a_pt = (seg[b, SEG_AX] * scale, seg[b, SEG_AY] * scale)
+    b_pt = (seg[b, SEG_BX] * scale, seg[b, SEG_BY] * scale)
+    shape = inputs.end_shape_lower if b in (0, 1) else inputs.end_shape_upper
+    if b != 4 and shape == "square":
+        return bar_outline(a_pt, b_pt, seg[b, SEG_RAD] * scale)
+    return capsule_outline(a_pt, b_pt, seg[b, SEG_RAD] * scale)
+
+
 # --------------------------------------------------------------------------- the hand
 def draw_hand(
     ax: Axes,
@@ -201,7 +223,7 @@ def draw_hand(
         a_pt = (seg[b, SEG_AX] * MM, seg[b, SEG_AY] * MM)
         b_pt = (seg[b, SEG_BX] * MM, seg[b, SEG_BY] * MM)
         poly = Polygon(
-            capsule_outline(a_pt, b_pt, seg[b, SEG_RAD] * MM),
+            body_outline(inputs, seg, b, MM),
             closed=True,
             facecolor=BODY_COLORS[name],
             edgecolor=_EDGE,

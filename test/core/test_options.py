@@ -238,3 +238,21 @@ def test_square_upper_needs_an_upper_link() -> None:
 
 def test_boolean_interference_from_yaml() -> None:
     assert GraspInputs(finger_interference=True).finger_interference == "on"  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("shape", ["round", "square"])
+def test_drawn_outline_is_the_contact_geometry(shape: str) -> None:
+    """Every point of a drawn link outline (viz) lies on the surface the disk contacts
+    see (a square bar drawn as a capsule, or the reverse, would fail at its ends)."""
+    from gripper_sim.viz.plots import body_outline
+
+    inputs = GraspInputs(end_shape_lower=shape, end_shape_upper=shape)
+    q = (0.7, 0.4, 0.9, 0.5)
+    prm = pack_params(inputs)
+    seg = np.zeros((5, 5))
+    body_segments(prm, np.asarray(q, dtype=np.float64), seg)
+    for b in range(4):
+        for pt in body_outline(inputs, seg, b):
+            ct = _contacts(inputs, q, *pt)
+            # a disk centred on the outline overlaps the body by exactly its radius
+            assert ct[b, CT_GAP] == pytest.approx(-inputs.R, abs=1e-9)
