@@ -186,13 +186,14 @@ def render_options(
     w("")
     w(
         "| combination | SGR at the reference | L_r optimum | R with SGR > 0 (/ S) | "
-        "Q_grasp / pi | largest SGR below R_crit | Fig. 15 region | time |"
+        "Q_grasp / pi | largest SGR below R_crit | Fig. 15 region | sum of relative misses "
+        "| time |"
     )
-    w("|---|---|---|---|---|---|---|---|")
+    w("|---|---|---|---|---|---|---|---|---|")
     w(
         f"| paper | {PAPER_SGR_REF:g} | about {PAPER_LR_OPT:g} | {PAPER_R_CRIT_OVER_S:g} to "
         f"about {PAPER_R_MAX_OVER_S:g} | about {PAPER_Q_GRASP_OVER_PI:g} | 0 (Fig. 17) | "
-        "crescent | |"
+        "crescent | 0 | |"
     )
     for r in results:
         q, lo, hi, below = _range(settings, r)
@@ -200,7 +201,7 @@ def render_options(
         w(
             f"| {r.label} | {r.sgr_ref:.4f} | {r.lr_optimum(settings.L_r):g} | {span} | "
             f"{q:.3f} | {below:.4f} | {r.nylon_shape} (SGR {r.nylon_sgr:.3f}) | "
-            f"{r.wall_time:.0f} s |"
+            f"{_distance(settings, r):.3f} | {r.wall_time:.0f} s |"
         )
     w("")
     w("SGR over L_r (" + ", ".join(f"{v:g}" for v in settings.L_r) + "):")
@@ -216,14 +217,16 @@ def render_options(
     best = min(results, key=lambda r: _distance(settings, r))
     base = results[0]
     w(
-        f"Closest to the paper's headline numbers (sum of the relative misses of the "
-        f"reference SGR, the L_r optimum, R_max and Q_grasp): **{best.label}**."
+        f"Closest to the paper's headline numbers (smallest sum of the relative misses of "
+        f"the reference SGR, the L_r optimum, R_max and Q_grasp, the table's next-to-last "
+        f"column): **{best.label}**. Below, what each combination changes of the paper's "
+        "statements against the default (R_crit: no enveloping grasp below it, Eq. 24 and "
+        "Fig. 17; Q_grasp, Eq. 22; the crescent of Fig. 15; the L_r optimum)."
     )
     w("")
-    _, _, hi0, below0 = _range(settings, base)
-    q0 = _range(settings, base)[0]
+    q0, lo0, hi0, below0 = _range(settings, base)
     for r in results[1:]:
-        q, _, hi, below = _range(settings, r)
+        q, lo, hi, below = _range(settings, r)
         changes = []
         if (below > 0.0) != (below0 > 0.0):
             changes.append(
@@ -235,7 +238,10 @@ def render_options(
                 )
             )
         if abs(q - q0) > 1e-12:
-            changes.append(f"Q_grasp {q0:.3f} pi -> {q:.3f} pi (R_max {hi0:g} -> {hi:g} S)")
+            changes.append(
+                f"Q_grasp {q0:.3f} pi -> {q:.3f} pi (R with SGR > 0: {lo0:g}-{hi0:g} S -> "
+                f"{lo:g}-{hi:g} S)"
+            )
         if r.nylon_shape != base.nylon_shape:
             changes.append(f"Fig. 15 region {base.nylon_shape} -> {r.nylon_shape}")
         if r.lr_optimum(settings.L_r) != base.lr_optimum(settings.L_r):
