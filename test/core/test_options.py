@@ -256,3 +256,18 @@ def test_drawn_outline_is_the_contact_geometry(shape: str) -> None:
             ct = _contacts(inputs, q, *pt)
             # a disk centred on the outline overlaps the body by exactly its radius
             assert ct[b, CT_GAP] == pytest.approx(-inputs.R, abs=1e-9)
+
+
+@pytest.mark.parametrize("shape", ["round", "square"])
+def test_no_enveloping_grasp_below_r_crit_with_interference(shape: str) -> None:
+    """Fig. 17: below R_crit = (P - 2E)/2 the conventional hand cannot envelop the disk.
+    With the fingers passing through each other the model does (R = 0.01 S); with finger
+    interference on it does not, for either end shape."""
+    from gripper_sim.analysis.sgr import compute_sgr
+
+    kw = {"R_over_S": 0.01, "end_shape_lower": shape, "end_shape_upper": shape}
+    on = GraspInputs.normalised(finger_interference="on", **kw)  # type: ignore[arg-type]
+    off = GraspInputs.normalised(finger_interference="off", **kw)  # type: ignore[arg-type]
+    step = 0.05 * on.S
+    assert compute_sgr(off, step).sgr > 0.0
+    assert compute_sgr(on, step).sgr == 0.0
