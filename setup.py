@@ -23,6 +23,10 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*", "bench", "bench.*"]),
+    # Data the code reads: the paper's headline numbers and the reproduction's templates.
+    package_data={
+        PACKAGE: ["analysis/paper_numbers.json", "analysis/reproduce/templates/*.md"],
+    },
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -33,7 +33,6 @@ TINY = rp.StudyConfig(
     new_R_over_S=(0.05, 0.1),
     compare_R_over_S=(0.1,),
 )
-MODEL_NOTES = Path("/work/shared/MODEL-NOTES.md")
 
 
 def _points(config: rp.StudyConfig, family: str) -> list[SweepPoint]:
@@ -207,16 +206,20 @@ def test_document_fills_every_row_of_the_headline_table(
         assert all(c.strip() for c in cells), ln
     for key in files:
         assert f"figs/{files[key]}" in doc
-    if MODEL_NOTES.exists():  # the paper column is MODEL-NOTES' table, row by row
-        notes = MODEL_NOTES.read_text(encoding="utf-8").split("## The paper's headline", 1)[1]
-        paper = [
-            ln.split("|")[1:3]
-            for ln in notes.splitlines()
-            if ln.startswith("| ") and not ln.startswith("| result")
-        ]
-        assert [(a.strip(), b.strip()) for a, b in paper] == [
-            (res, pap) for _, res, pap in rp.HEADLINES
-        ]
+    # the paper column is paper_numbers.json's table, row by row
+    paper = [re.split(r"(?<!\\)\|", ln)[2:4] for ln in lines]
+    assert [(a.strip(), b.strip()) for a, b in paper] == [
+        (h.result, h.paper) for h in rp.paper_numbers().headlines
+    ]
+
+
+def test_paper_numbers_file_cites_the_paper_and_holds_every_headline() -> None:
+    numbers = rp.paper_numbers()
+    assert numbers.title.startswith("Quasi-dynamic Analysis, Design Optimization")
+    assert [h.key for h in numbers.headlines] == [k for k, _, _ in rp.HEADLINES]
+    assert numbers.value("sgr_reference") == 0.105 and numbers.value("sgr_nylon") == 0.112
+    for h in numbers.headlines:
+        assert h.result.strip() and h.paper.strip(), h
 
 
 def test_resume_reuses_stored_points(tiny_run: tuple[rp.StudyRun, Path]) -> None:
