@@ -189,7 +189,7 @@ def test_cli_optimize_refuses_bad_input(
     def no_work(*_: object) -> None:
         raise AssertionError("computed despite bad input")
 
-    monkeypatch.setattr(sw, "compute_point", no_work)
+    monkeypatch.setattr(sw.evaluators, "compute_point", no_work)
     rc = main(["optimize", *argv, "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert rc == 2 and len(err.strip().splitlines()) == 1 and words in err

@@ -256,7 +256,8 @@ def test_changed_model_source_recomputes(
     ]
     assert main(argv) == 0
     capsys.readouterr()
-    monkeypatch.setattr(sw, "model_hash", lambda: "0123456789abcdef")
+    for module in (sw.spec, sw.store, sw.evaluators, sw.runner):  # every caller's name
+        monkeypatch.setattr(module, "model_hash", lambda: "0123456789abcdef")
     assert main(argv) == 0
     cap = capsys.readouterr()
     assert json.loads(cap.out)["computed"] == 2
@@ -316,7 +317,7 @@ def test_cli_refuses_bad_input_before_any_work(
     def no_work(*_: object) -> None:
         raise AssertionError("computed despite bad input")
 
-    monkeypatch.setattr(sw, "compute_point", no_work)
+    monkeypatch.setattr(sw.evaluators, "compute_point", no_work)
     out = tmp_path / "out"
     rc = main(["sweep", *argv, "--out", str(out)])
     err = capsys.readouterr().err
