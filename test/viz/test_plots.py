@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 from matplotlib.image import imread
 from matplotlib.patches import Circle, FancyArrowPatch, Polygon
 
+from gripper_sim.errors import InputError
 from gripper_sim.model.engine import Trial, simulate
 from gripper_sim.model.params import BODY_NAMES, GraspInputs
 from gripper_sim.viz import plots
@@ -128,9 +129,9 @@ def test_draw_hand_capsule_width_follows_E() -> None:
 
 def test_draw_hand_refuses_bad_shapes() -> None:
     _, ax = _axes()
-    with pytest.raises(ValueError, match="4 joint"):
+    with pytest.raises(InputError, match="4 joint"):
         plots.draw_hand(ax, REF, [0.0, 0.0], 0.0, 0.12, 0.0)
-    with pytest.raises(ValueError, match="forces"):
+    with pytest.raises(InputError, match="forces"):
         plots.draw_hand(ax, REF, Q_OPEN, 0.0, 0.12, 0.0, forces=[1.0, 2.0])
 
 
