@@ -1,4 +1,4 @@
-"""Property tests: random valid hands and starts never give NaN, a foreign exception or
+"""Property tests: random valid hands and starts never give NaN, an exception or
 penetration, and the surface friction never does positive work."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from gripper_sim.core.layout import CONTACT_TOL
-from gripper_sim.errors import GripperSimError, InputError
+from gripper_sim.errors import InputError
 from gripper_sim.model.engine import check_start, simulate
 from gripper_sim.model.params import GraspInputs
 
@@ -58,10 +58,7 @@ def hands_and_starts(draw: st.DrawFn) -> GraspInputs:
 )
 @given(hands_and_starts())
 def test_random_trials_are_finite_and_never_penetrate(inputs: GraspInputs) -> None:
-    try:
-        tr = simulate(inputs)
-    except GripperSimError:
-        return
+    tr = simulate(inputs)  # valid inputs: any engine error (SimulationError included) fails
     for name in ("t", "q", "x", "y", "theta", "vx", "vy", "omega", "effort", "force_normal"):
         assert np.all(np.isfinite(getattr(tr, name))), name
     assert tr.max_penetration <= CONTACT_TOL
