@@ -7,6 +7,7 @@ __all__ = [
     "InputError",
     "SimulationError",
     "BagError",
+    "BagInputError",
     "RosError",
 ]
 
@@ -34,6 +35,13 @@ class SimulationError(GripperSimError, RuntimeError):
 
 class BagError(GripperSimError, OSError):
     """A bag cannot be written, read or recovered."""
+
+
+class BagInputError(BagError, InputError):
+    """A bag the user named is missing, empty, truncated or not a bag: bad input (exit 2)."""
+
+    def __init__(self, field: str, path: object, problem: str) -> None:
+        InputError.__init__(self, field, str(path), problem)
 
 
 class RosError(GripperSimError, RuntimeError):

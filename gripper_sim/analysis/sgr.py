@@ -12,7 +12,7 @@ from __future__ import annotations
 import csv
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +31,10 @@ __all__ = [
     "GridSpec",
     "SGRResult",
     "grid_starts",
+    "GridPlan",
+    "GridInterrupted",
+    "CHUNK_TARGET_S",
+    "run_grid_chunked",
     "compute_sgr",
     "sgr_from_outcomes",
     "workspace_area",
@@ -164,16 +168,124 @@ class SGRResult:
         return p
 
 
-def compute_sgr(inputs: GraspInputs, step: float | None = None) -> SGRResult:
-    """Simulate every start of the grid (all cores) and return the SGR result."""
+@dataclass(frozen=True)
+class GridPlan:
+    """What a grid run is about to do: its size and the estimated wall time."""
+
+    n_starts: int
+    estimate_s: float  # s, from a timed sample of the grid's own starts
+
+    def line(self) -> str:
+        """e.g. `1,571,280 starts, about 3 min 20 s (timed on 64 of them)`."""
+        return (
+            f"{self.n_starts:,} starts, about {_duration(self.estimate_s)} "
+            f"(timed on {min(self.n_starts, _SAMPLE_STARTS)} of them)"
+        )
+
+
+class GridInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a grid run; `done` marks the starts finished, `out` their rows."""
+
+    def __init__(self, grid: GridSpec, out: FloatArray, done: npt.NDArray[np.bool_]) -> None:
+        super().__init__(f"{int(done.sum())} of {grid.n} starts finished")
+        self.grid = grid
+        self.out = out
+        self.done = done
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 60.0:
+        return f"{seconds:.0f} s" if seconds >= 1.0 else "under a second"
+    minutes, sec = divmod(round(seconds), 60)
+    if minutes < 60:
+        return f"{minutes} min {sec} s"
+    return f"{minutes // 60} h {minutes % 60} min"
+
+
+CHUNK_TARGET_S = 0.2  # s, wall time of one compiled call: Ctrl-C is seen between calls
+_SAMPLE_STARTS = 64  # starts timed for the estimate (a random sample of the grid)
+
+
+def run_grid_chunked(
+    prm: FloatArray,
+    grid: GridSpec,
+    *,
+    on_plan: Callable[[GridPlan], None] | None = None,
+    progress: bool | None = None,
+) -> tuple[FloatArray, float]:
+    """Every start of `grid` in compiled chunks of about CHUNK_TARGET_S; (rows, wall s).
+
+    The starts run in a fixed random order, so every chunk is a fair sample of the grid:
+    the first one gives the estimate reported to `on_plan`, and the chunk size follows
+    the measured rate. A KeyboardInterrupt (Ctrl-C) is raised between chunks, at most
+    about one chunk after the signal, as GridInterrupted with the rows finished so far.
+    Each start's trial is independent: the rows equal those of one `run_grid` call.
+    `progress`: a tqdm bar on stderr (None: only when stderr is a terminal).
+    """
+    n = grid.n
+    out = np.zeros((n, 9))
+    done = np.zeros(n, dtype=np.bool_)
+    if n == 0:
+        return out, 0.0
+    order = np.random.default_rng(0).permutation(n)
+    run_grid(prm, grid.x[:1], grid.y[:1], out[:1].copy())  # compile / load outside the clock
+    bar = None
+    wall = 0.0
+    pos = 0
+    size = min(n, _SAMPLE_STARTS)
+    try:
+        while pos < n:
+            idx = order[pos : pos + size]
+            rows = np.zeros((idx.shape[0], 9))
+            t0 = time.perf_counter()
+            run_grid(prm, grid.x[idx], grid.y[idx], rows)
+            dt = time.perf_counter() - t0
+            wall += dt
+            out[idx] = rows
+            done[idx] = True
+            pos += idx.shape[0]
+            rate = pos / max(wall, 1e-9)  # starts/s so far
+            if pos == idx.shape[0]:  # the timed sample: the estimate, then the bar
+                if on_plan is not None:
+                    on_plan(GridPlan(n, n / rate))
+                bar = _progress_bar(n, progress)
+            if bar is not None:
+                bar.update(idx.shape[0])
+            size = int(min(max(rate * CHUNK_TARGET_S, 16), 1_000_000))
+    except KeyboardInterrupt:
+        raise GridInterrupted(grid, out, done) from None
+    finally:
+        if bar is not None:
+            bar.close()
+    return out, wall
+
+
+def _progress_bar(total: int, progress: bool | None) -> Any:
+    import sys
+
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="start", file=sys.stderr, dynamic_ncols=True)
+
+
+def compute_sgr(
+    inputs: GraspInputs,
+    step: float | None = None,
+    *,
+    on_plan: Callable[[GridPlan], None] | None = None,
+    progress: bool | None = False,
+) -> SGRResult:
+    """Simulate every start of the grid (all cores) and return the SGR result.
+
+    `on_plan` receives the size and the estimate before the bulk of the work;
+    `progress` shows a tqdm bar (None: when stderr is a terminal). Ctrl-C raises
+    GridInterrupted within about CHUNK_TARGET_S."""
     grid = grid_starts(inputs, step)
-    prm = pack_params(inputs)
-    out = np.zeros((grid.n, 9))
-    if grid.n:  # compile (or load from cache) outside the timed run
-        run_grid(prm, grid.x[:1], grid.y[:1], out[:1])
-    t0 = time.perf_counter()
-    run_grid(prm, grid.x, grid.y, out)
-    wall = time.perf_counter() - t0
+    out, wall = run_grid_chunked(pack_params(inputs), grid, on_plan=on_plan, progress=progress)
     return SGRResult(
         inputs=inputs,
         grid=grid,

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import BagError
+from ..errors import BagError, BagInputError
 
 __all__ = [
     "ChannelInfo",
@@ -96,42 +96,69 @@ def find_mcap(src: str | Path) -> Path:
     """The .mcap file of a bag: `src` itself, or the single .mcap inside directory `src`."""
     path = Path(src)
     if not path.exists():
-        raise BagError(f"no such bag: {path}")
+        raise BagInputError("bag", path, "no such bag (no such file or directory)")
     if path.is_dir():
         files = sorted(path.glob("*.mcap"))
         if not files:
-            raise BagError(f"no .mcap file in {path}")
+            raise BagInputError("bag", path, "is not a bag: no .mcap file in the directory")
         if len(files) > 1:
             names = ", ".join(f.name for f in files)
-            raise BagError(f"{path} holds several .mcap files ({names}); pass one of them")
+            raise BagInputError("bag", path, f"holds several .mcap files ({names}); give one")
         path = files[0]
     try:
         with path.open("rb") as f:
             magic = f.read(len(MCAP_MAGIC))
     except OSError as exc:
-        raise BagError(f"cannot read {path}: {exc.strerror}") from None
+        raise BagInputError("bag", path, f"cannot be read ({exc.strerror})") from None
+    if not magic:
+        raise BagInputError("bag", path, "is empty (0 bytes): nothing was recorded")
     if magic != MCAP_MAGIC:
-        raise BagError(f"not an MCAP file: {path}")
+        raise BagInputError("bag", path, "is not an MCAP file")
     return path
+
+
+def _recover_hint(path: Path) -> str:
+    return f"recover it with `gripper-sim bag-recover {path}`"
 
 
 def _open_reader(path: Path) -> Any:
     from rosbags.highlevel import AnyReader
 
     if not path.exists():
-        raise BagError(f"no such bag: {path}")
+        raise BagInputError("bag", path, "no such bag (no such file or directory)")
+    given = path
     if path.is_file() or not (path / "metadata.yaml").exists():
         mcap = find_mcap(path)
-        hint = " (no metadata.yaml: use recover_bag / `gripper-sim bag-recover`)"
         if path.is_dir():
-            raise BagError(f"cannot read bag {path}: metadata.yaml is missing{hint}")
+            raise BagInputError(
+                "bag",
+                path,
+                f"metadata.yaml is missing (recorder killed?): {_recover_hint(path)}",
+            )
         path = mcap
+    for mcap in [path] if path.is_file() else sorted(path.glob("*.mcap")):
+        if _tail(mcap) != MCAP_MAGIC:  # a complete MCAP file ends with the magic
+            raise BagInputError(
+                "bag", given, f"is truncated (its recorder was killed?): {_recover_hint(given)}"
+            )
     try:
         reader = AnyReader([path], default_typestore=_typestore())
         reader.open()
     except Exception as exc:
-        raise BagError(f"cannot read bag {path}: {' '.join(str(exc).split())}") from None
+        text = " ".join(str(exc).split())
+        raise BagInputError("bag", given, f"cannot be read as a bag ({text})") from None
     return reader
+
+
+def _tail(path: Path) -> bytes:
+    """The last bytes of `path`, as many as the MCAP magic has (fewer if it is shorter)."""
+    try:
+        with path.open("rb") as f:
+            size = f.seek(0, 2)
+            f.seek(max(0, size - len(MCAP_MAGIC)))
+            return f.read()
+    except OSError as exc:
+        raise BagInputError("bag", path, f"cannot be read ({exc.strerror})") from None
 
 
 def read_bag_messages(
@@ -210,7 +237,7 @@ def recover_bag(src: str | Path, dst: str | Path) -> RecoveryReport:
     source = find_mcap(src)
     out = Path(dst)
     if out.exists():
-        raise BagError(f"destination exists already, not overwriting: {out}")
+        raise BagInputError("--output", out, "destination exists already; not overwriting it")
 
     writer: Any = None
     conns: dict[int, Any] = {}  # mcap channel id -> rosbags connection
@@ -271,7 +298,7 @@ def recover_bag(src: str | Path, dst: str | Path) -> RecoveryReport:
                 stop_reason = f"{type(exc).__name__}: {exc}".strip().rstrip(":")
         if writer is None:
             why = f" ({stop_reason})" if stop_reason else ""
-            raise BagError(f"nothing recoverable in {source}: no complete chunk{why}")
+            raise BagInputError("bag", source, f"has nothing recoverable: no complete chunk{why}")
         writer.close()
     except BagError:
         raise

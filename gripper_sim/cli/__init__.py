@@ -7,13 +7,22 @@ Each subcommand module defines `NAME`, `HELP`, `add_arguments(parser)` and
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
 from collections.abc import Sequence
 
 from ..errors import GripperSimError, InputError
 
-__all__ = ["main", "emit", "SUBCOMMANDS"]
+__all__ = [
+    "main",
+    "emit",
+    "SUBCOMMANDS",
+    "EXIT_OK",
+    "EXIT_FAILED",
+    "EXIT_BAD_INPUT",
+    "EXIT_INTERRUPTED",
+]
 
 #: Modules (relative to this package) that provide a subcommand, in help order.
 SUBCOMMANDS: tuple[str, ...] = (
@@ -64,6 +73,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+EXIT_OK = 0
+EXIT_FAILED = 1  # the run itself failed (e.g. a disk filled up while writing)
+EXIT_BAD_INPUT = 2  # anything the user gave wrong: flags, files, paths, bags, parameters
+EXIT_INTERRUPTED = 130  # Ctrl-C (SIGINT)
+
+
+def _exit_now(status: int) -> None:
+    """Flush stdout/stderr and end the process at once. After numba's parallel runs the
+    interpreter's teardown takes up to a second on a busy machine; everything the
+    interrupted run keeps is already written and closed when this is called."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):
+            stream.flush()
+    os._exit(status)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `gripper-sim`; returns the process exit status."""
     parser = build_parser()
@@ -72,13 +99,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args._run(args))
     except InputError as exc:
         sys.stderr.write(f"gripper-sim {args.command}: {exc}\n")
-        return 2
+        return EXIT_BAD_INPUT
     except GripperSimError as exc:
         sys.stderr.write(f"gripper-sim {args.command}: error: {exc}\n")
-        return 1
+        return EXIT_FAILED
     except KeyboardInterrupt:
         sys.stderr.write(f"gripper-sim {args.command}: interrupted\n")
-        return 130
+        if argv is None:  # the program itself: stop now, not after the interpreter's teardown
+            _exit_now(EXIT_INTERRUPTED)
+        return EXIT_INTERRUPTED
     except BrokenPipeError:  # stdout closed early (e.g. piped into head): not an error
         import os
 

@@ -12,7 +12,10 @@ import argparse
 import json
 from pathlib import Path
 
-from ..bags.tools import recover_bag
+from ..bags.tools import find_mcap, recover_bag
+from ..errors import BagInputError, InputError
+from . import emit
+from .guards import writable_dir
 
 NAME = "bag-recover"
 HELP = "rebuild a readable bag from one whose recorder was killed (only the .mcap left)"
@@ -39,11 +42,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    try:  # a missing, empty or foreign SRC is named before DST is looked at
+        find_mcap(args.src)
+    except BagInputError as exc:
+        raise InputError("SRC", exc.value, exc.allowed) from None
     dst = Path(args.output) if args.output else default_output(args.src)
+    if dst.exists():
+        raise InputError("--output", str(dst), "destination exists already; not overwriting it")
+    writable_dir(dst.parent, "--output")
     report = recover_bag(args.src, dst)
     if args.json:
-        print(json.dumps(report.as_dict(), sort_keys=True))
+        emit([json.dumps(report.as_dict(), sort_keys=True)])
     else:
         per_topic = ", ".join(f"{t}: {n}" for t, n in sorted(report.counts.items()))
-        print(f"recovered {report.total} messages ({per_topic}) -> {report.output}")
+        emit([f"recovered {report.total} messages ({per_topic}) -> {report.output}"])
     return 0

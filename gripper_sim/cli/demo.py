@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
+import sys
 
 from ..model.params import GraspInputs
 from . import sgr as _sgr
 from . import simulate as _simulate
+from .guards import positive_number, writable_dir, write_failure
 
 NAME = "demo"
 HELP = "Main job: the reference SGR map and two single grasps with pictures."
@@ -46,20 +47,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..analysis.sgr import compute_sgr
+    from ..analysis.sgr import compute_sgr, grid_starts
     from ..model.engine import simulate
 
-    out = Path(args.out)
     inputs = GraspInputs()
-    result = compute_sgr(inputs, args.grid_step)
-    files: dict[str, object] = {"sgr": _sgr.write_outputs(result, out / "sgr")}
+    step = positive_number("--grid-step", args.grid_step)
+    grid_starts(inputs, step)  # a step the grid refuses is named before any work
+    out = writable_dir(args.out)
+    result = compute_sgr(
+        inputs,
+        step,
+        on_plan=lambda p: print(f"demo: SGR grid of {p.line()}", file=sys.stderr, flush=True),
+        progress=None,
+    )
+    files: dict[str, object] = {}
     trials: dict[str, object] = {}
-    for name, x, y in DEMO_STARTS:
-        trial = simulate(inputs, x_i=x, y_i=y)
-        files[name] = _simulate.write_trial_outputs(trial, out / name, plots=True)
-        trials[name] = {"start": [x, y], "line": _simulate.outcome_line(trial)}
-    summary = {**result.summary(), "trials": trials, "files": files}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    try:
+        files["sgr"] = _sgr.write_outputs(result, out / "sgr")
+        for name, x, y in DEMO_STARTS:
+            trial = simulate(inputs, x_i=x, y_i=y)
+            files[name] = _simulate.write_trial_outputs(trial, out / name, plots=True)
+            trials[name] = {"start": [x, y], "line": _simulate.outcome_line(trial)}
+        summary = {**result.summary(), "trials": trials, "files": files}
+        text = json.dumps(summary, indent=2) + "\n"
+        (out / "summary.json").write_text(text, encoding="utf-8")
+    except OSError as exc:
+        done = ", ".join(files) or "nothing"
+        raise write_failure(out, exc, f"complete so far: {done}") from None
     if args.json:
         print(json.dumps(summary))
         return 0

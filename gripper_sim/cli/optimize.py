@@ -30,8 +30,9 @@ from ..analysis.optimize import (
     write_outputs,
 )
 from ..analysis.sweep import evaluator_for
-from ..errors import GripperSimError, InputError
+from ..errors import InputError
 from . import simulate as _simulate
+from .guards import writable_dir, write_failure
 from .sweep import add_scale_out_arguments, grid_step_si
 
 NAME = "optimize"
@@ -100,13 +101,13 @@ def run(args: argparse.Namespace) -> int:
     bounds = [parse_bound(t, args.units) for t in args.vary]
     settings = OptimizeSettings(
         grid_step=grid_step_si(args.grid_step, args.units),
-        coarse_step=grid_step_si(args.coarse_step, args.units),
+        coarse_step=grid_step_si(args.coarse_step, args.units, "--coarse-step"),
         explore=args.explore,
         seeds=args.seeds,
         xtol=args.xtol,
     )
     settings.check()
-    out = Path(args.out)
+    out = writable_dir(args.out)
     evaluator = evaluator_for(args.scheduler, args.task_threads)
 
     def started(n_explore: int, n_stored: int, n_stale: int) -> None:
@@ -138,6 +139,15 @@ def run(args: argparse.Namespace) -> int:
             progress=args.progress,
             on_start=started,
         )
+    except OSError as exc:  # the store could not be written (e.g. a full disk)
+        raise write_failure(out, exc, f"the evaluations stored before are kept in {out}") from None
+    except KeyboardInterrupt:
+        print(
+            f"gripper-sim optimize: finished evaluations are stored in {out}; rerun the same "
+            "command to resume",
+            file=sys.stderr,
+        )
+        raise
     finally:
         evaluator.close()
     if args.units != "si":
@@ -145,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         files = write_outputs(result, out, plots=not args.no_plots, units=args.units)
     except OSError as exc:
-        raise GripperSimError(f"cannot write the results to {out}: {exc}") from None
+        raise write_failure(out, exc, "the evaluations are kept in points.jsonl") from None
     if args.json:
         print(json.dumps({**result.summary(), "files": files}))
         return 0

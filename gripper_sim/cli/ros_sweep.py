@@ -25,6 +25,7 @@ from pathlib import Path
 from ..errors import InputError
 from . import emit
 from . import simulate as _simulate
+from .guards import writable_dir
 
 NAME = "ros-sweep"
 HELP = "Run the SGR grid through the ROS 2 nodes (lockstep) and record one bag per trial."
@@ -85,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         raise InputError("--timeout", args.timeout, "must be a positive number of seconds")
     bags = Path(args.bags or f"results/ros_sweep_{datetime.now():%Y%m%d_%H%M%S}")
+    writable_dir(bags, "--bags")
     result = run_ros_sweep(
         inputs,
         bags,

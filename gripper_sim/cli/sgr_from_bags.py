@@ -27,6 +27,7 @@ from ..model.params import GraspInputs
 from . import emit
 from . import sgr as _sgr
 from . import simulate as _simulate
+from .guards import writable_dir, write_failure
 
 NAME = "sgr-from-bags"
 HELP = "SGR, outcome counts and map (Fig. 15) from recorded trial bags (e.g. of ros-sweep)."
@@ -61,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     """Run `gripper-sim sgr-from-bags`; returns the exit status."""
     from ..bags.sgr import select_bags, sgr_from_bags
 
+    out = writable_dir(args.out)
     selection = select_bags(args.bags)
     doc = selection.manifest
     if _input_flags_given(args) or doc is None:
@@ -78,7 +80,10 @@ def run(args: argparse.Namespace) -> int:
         if not isinstance(step, int | float) or not step > 0:
             raise InputError("manifest", str(selection.manifest_path), "has no valid grid_step")
     result = sgr_from_bags(selection.bags, inputs, step)
-    files = _sgr.write_outputs(result, Path(args.out), plots=not args.no_plots)
+    try:
+        files = _sgr.write_outputs(result, out, plots=not args.no_plots)
+    except OSError as exc:
+        raise write_failure(out, exc, "its earlier files, if any, are unchanged") from None
     mgt = result.mean_grasp_time
     if args.json:
         summary = {

@@ -28,7 +28,6 @@ one line on stderr naming the field, the value and what is allowed; nothing is w
 from __future__ import annotations
 
 import argparse
-import difflib
 import json
 import math
 import os
@@ -39,10 +38,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import yaml
-
-from ..errors import GripperSimError, InputError
-from ..model.params import FIELD_UNITS, GraspInputs
+from ..errors import InputError
+from ..model.params import FIELD_UNITS, GraspInputs, load_inputs, unknown_input
+from .guards import writable_dir, write_failure
 
 if TYPE_CHECKING:
     from ..model.engine import Trial
@@ -82,7 +80,6 @@ _ALIASES: dict[str, tuple[str, ...]] = {
 _ALIAS_UNITS = {"omega": "rad/s", "E": "length", "T": "N m"}
 _STRING_FIELDS = ("first_contact", "torque_reference")
 _OPTIONAL_FIELDS = ("F_r", "mass")
-_YAML_SECTIONS = ("hand", "object", "friction", "simulation", "start")
 _NONE_WORDS = ("none", "null", "~", "")
 
 # dedicated flag (argparse dest) -> field or alias
@@ -188,19 +185,8 @@ def refuse_output_flags(args: argparse.Namespace, command: str, instead: str) ->
             raise InputError(flag, getattr(args, dest), f"not used by {command} ({instead})")
 
 
-def _known_names() -> list[str]:
-    return [*FIELD_UNITS, *_ALIASES]
-
-
 def _unknown(name: str, value: object, where: str) -> InputError:
-    known = _known_names()
-    lower = {k.lower(): k for k in known}
-    close = difflib.get_close_matches(name.lower(), list(lower), n=3, cutoff=0.6)
-    if close:
-        hint = "did you mean " + " or ".join(lower[c] for c in close) + "?"
-    else:
-        hint = "known: " + ", ".join(sorted(known))
-    return InputError(name, value, f"unknown input{where}; {hint}")
+    return unknown_input(name, value, where)
 
 
 def _kind(name: str) -> str:
@@ -237,39 +223,9 @@ def _parse_set_value(name: str, text: str) -> Any:
 
 
 def _read_config(path: str, default_units: str) -> GraspInputs:
-    """GraspInputs from a YAML file (layout of params.load_inputs); a file without its own
-    `units:` key is read in `default_units`. Unknown keys name close matches."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError("--config", path, f"cannot be read ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise InputError("--config", path, "is not UTF-8 text") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        msg = " ".join(str(exc).split())
-        raise InputError("--config", path, f"is not valid YAML ({msg})") from None
-    if doc is None:
-        doc = {}
-    if not isinstance(doc, dict):
-        raise InputError("--config", path, "must hold a mapping of input names to values")
-    units = doc.pop("units", default_units)
-    if units not in ("si", "paper"):
-        raise InputError("units", units, f"in {path}: must be 'si' or 'paper'")
-    flat: dict[str, Any] = {}
-    for key, value in doc.items():
-        if key in _YAML_SECTIONS and isinstance(value, dict):
-            items = list(value.items())
-        else:
-            items = [(key, value)]
-        for k, v in items:
-            name = str(k)
-            if name not in FIELD_UNITS and name not in _ALIASES:
-                raise _unknown(name, v, f" in {path}")
-            flat[name] = v
-    return GraspInputs.from_mapping(flat, units=units)
+    """GraspInputs from a YAML file (params.load_inputs); a file without its own `units:`
+    key is read in `default_units`."""
+    return load_inputs(path, default_units=default_units, field="--config")
 
 
 def _normalised(base: GraspInputs, given: Mapping[str, float], units: str) -> dict[str, float]:
@@ -442,6 +398,7 @@ def run(args: argparse.Namespace) -> int:
         inputs = build_inputs(args)
         out = Path(args.out)
         _check_out(out)
+        writable_dir(out)
         trial = simulate(inputs)
     except InputError as exc:
         if args.units == "paper" and exc.field not in ("--config", "--out", "--set", "units"):
@@ -453,7 +410,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         files = write_trial_outputs(trial, out, plots=not args.no_plots)
     except OSError as exc:
-        raise GripperSimError(f"cannot write the results to {out}: {exc}") from None
+        raise write_failure(out, exc, "its earlier files, if any, are unchanged") from None
     try:
         if args.json:
             sys.stdout.write(json.dumps({**trial.summary(), "files": files}) + "\n")

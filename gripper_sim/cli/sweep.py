@@ -27,6 +27,7 @@ import argparse
 import json
 import math
 import sys
+import time
 from pathlib import Path
 
 from ..analysis.sweep import (
@@ -44,8 +45,9 @@ from ..analysis.sweep import (
     run_sweep,
     write_outputs,
 )
-from ..errors import GripperSimError, InputError
+from ..errors import InputError
 from . import simulate as _simulate
+from .guards import writable_dir, write_failure
 
 NAME = "sweep"
 HELP = "Sweep inputs (cross product): SGR at every point, resumable, local or on Dask."
@@ -121,13 +123,42 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scale_out_arguments(parser)
 
 
-def grid_step_si(step: float | None, units: str) -> float | None:
-    """--grid-step in SI (None: the default 0.0125 S of each point)."""
+def grid_step_si(step: float | None, units: str, flag: str = "--grid-step") -> float | None:
+    """A grid step flag in SI (None: the default 0.0125 S of each point); an InputError
+    names `flag`."""
     if step is None:
         return None
     if not math.isfinite(step) or step <= 0.0:
-        raise InputError("--grid-step", step, "must be a positive length")
+        raise InputError(flag, step, "must be a positive length")
     return step * 1e-3 if units == "paper" else step
+
+
+class Estimate:
+    """`on_point` of a sweep: after the first computed point, one line on stderr with
+    the time it took and the estimate for the rest."""
+
+    def __init__(self, what: str) -> None:
+        self.what = what
+        self.t0 = time.perf_counter()
+        self.todo: int | None = None
+        self.told = False
+
+    def started(self, todo: int) -> None:
+        self.todo = todo
+        self.t0 = time.perf_counter()
+
+    def point(self, _result: object) -> None:
+        if self.told or not self.todo:
+            return
+        self.told = True
+        first = time.perf_counter() - self.t0
+        rest = first * (self.todo - 1)
+        print(
+            f"{self.what}: the first point took {first:.1f} s; about {rest:.0f} s for the "
+            f"other {self.todo - 1}",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def params_table() -> str:
@@ -219,8 +250,14 @@ def run(args: argparse.Namespace) -> int:
     axes = tuple(parse_axis(t, args.units) for t in args.param)
     spec = SweepSpec(base, axes, grid_step_si(args.grid_step, args.units))
     spec.plan()  # every point validated before any connection, file or computation
-    out = Path(args.out)
+    out = writable_dir(args.out)
     evaluator = evaluator_for(args.scheduler, args.task_threads)
+    estimate = Estimate("sweep")
+
+    def started(s: SweepStart) -> None:
+        print(start_message(s), file=sys.stderr, flush=True)
+        estimate.started(s.total - s.reused)
+
     try:
         result = run_sweep(
             spec,
@@ -228,8 +265,11 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume,
             evaluator=evaluator,
             progress=args.progress,
-            on_start=lambda s: print(start_message(s), file=sys.stderr, flush=True),
+            on_start=started,
+            on_point=estimate.point,
         )
+    except OSError as exc:  # the store could not be written (e.g. a full disk)
+        raise write_failure(out, exc, f"the points stored before are kept in {out}") from None
     except KeyboardInterrupt:
         print(
             f"gripper-sim sweep: finished points are stored in {out}; rerun the same command "
@@ -242,7 +282,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         files = write_outputs(result, out, plots=not args.no_plots, units=args.units)
     except OSError as exc:
-        raise GripperSimError(f"cannot write the results to {out}: {exc}") from None
+        raise write_failure(out, exc, "the computed points are kept in points.jsonl") from None
     if args.json:
         print(json.dumps({**result.summary(), "files": files}))
         return 0

@@ -30,6 +30,10 @@ __all__ = [
     "BODY_NAMES",
     "FIELD_UNITS",
     "load_inputs",
+    "inputs_from_document",
+    "unknown_input",
+    "SECTIONS",
+    "ALIASES",
     "reference_inputs",
 ]
 
@@ -85,6 +89,10 @@ FIELD_UNITS: dict[str, str] = {
 
 
 def _finite(name: str, value: float) -> float:
+    if isinstance(value, bool):  # a bool is an int to Python, never a number here
+        raise InputError(name, value, "must be a number, not true/false")
+    if isinstance(value, str):
+        raise InputError(name, value, "must be a number, not a string")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -399,31 +407,114 @@ def reference_inputs(**changes: Any) -> GraspInputs:
     return base.replace(**changes) if changes else base
 
 
-def load_inputs(path: str | Path) -> GraspInputs:
+#: The sections of an input file and the fields (and aliases) each may hold.
+SECTIONS: dict[str, tuple[str, ...]] = {
+    "hand": (
+        "P", "P_O", "L_L", "L_U", "E_1", "E_2", "alpha_A_i", "alpha_B_i", "alpha_C_i",
+        "alpha_D_i", "q_max_lower", "q_max_upper", "omega_A", "omega_B", "omega_C", "omega_D",
+        "F_r", "T_A", "T_B", "T_C", "T_D", "torque_reference", "omega", "E", "T",
+    ),
+    "object": ("R", "H", "rho", "mass", "x_i", "y_i"),
+    "start": ("x_i", "y_i"),
+    "friction": ("mu_L", "mu_S", "dynamic_factor"),
+    "simulation": ("g", "dt", "t_max", "first_contact"),
+}  # fmt: skip
+ALIASES: dict[str, tuple[str, ...]] = {
+    "omega": ("omega_A", "omega_B", "omega_C", "omega_D"),
+    "E": ("E_1", "E_2", "P_O"),
+    "T": ("T_A", "T_B", "T_C", "T_D"),
+}
+
+
+def unknown_input(name: str, value: object, where: str = "") -> InputError:
+    """InputError for an unknown input name, with the closest known names."""
+    import difflib
+
+    known = [*FIELD_UNITS, *ALIASES]
+    lower = {k.lower(): k for k in known}
+    close = difflib.get_close_matches(name.lower(), list(lower), n=3, cutoff=0.6)
+    if close:
+        hint = "did you mean " + " or ".join(lower[c] for c in close) + "?"
+    else:
+        hint = "known: " + ", ".join(sorted(known))
+    return InputError(name, value, f"unknown input{where}; {hint}")
+
+
+def _home(name: str) -> str:
+    return " or ".join(sec for sec, names in SECTIONS.items() if name in names)
+
+
+def inputs_from_document(
+    doc: Any, source: str, *, default_units: str = "si", field: str = "file"
+) -> GraspInputs:
+    """GraspInputs from the parsed YAML document of file `source` (layout: load_inputs).
+
+    Refused, naming the input: an empty document, a document that is not a mapping, a
+    section that is not a mapping, an unknown name (with the closest known ones), a field
+    in a section it does not belong to, a field given twice (in two places, or as a field
+    and through its alias), and values of the wrong type (a bool or a string for a number).
+    """
+    if doc is None:
+        raise InputError(
+            field, source, "is empty: give at least one input (no file: the reference inputs)"
+        )
+    if not isinstance(doc, dict):
+        raise InputError(field, source, "must hold a mapping of input names to values")
+    doc = dict(doc)
+    units = doc.pop("units", default_units)
+    if units not in ("si", "paper"):
+        raise InputError("units", units, f"in {source}: must be 'si' or 'paper'")
+    if not doc:
+        raise InputError(field, source, "gives no input (only its units)")
+    flat: dict[str, Any] = {}
+    where: dict[str, str] = {}  # field -> where it was given
+    for key, value in doc.items():
+        name = str(key)
+        if name in SECTIONS:
+            if not isinstance(value, dict):
+                raise InputError(name, value, f"in {source}: a section must be a mapping of inputs")
+            if not value:
+                raise InputError(name, value, f"in {source}: the section is empty")
+            items = [(str(k), v, f"in section {name}") for k, v in value.items()]
+        else:
+            items = [(name, value, "at the top level")]
+        for k, v, place in items:
+            if k not in FIELD_UNITS and k not in ALIASES:
+                raise unknown_input(k, v, f" in {source} ({place})")
+            section = place.removeprefix("in section ")
+            if section in SECTIONS and k not in SECTIONS[section]:
+                raise InputError(f"{section}.{k}", v, f"in {source}: belongs in section {_home(k)}")
+            for f in ALIASES.get(k, (k,)):
+                if f in where:
+                    via = f" (through {k})" if k != f else ""
+                    raise InputError(
+                        f,
+                        v,
+                        f"in {source}: given twice, {where[f]} and {place}{via}; give it once",
+                    )
+                where[f] = place
+            flat[k] = v
+    return GraspInputs.from_mapping(flat, units=units)
+
+
+def load_inputs(path: str | Path, *, default_units: str = "si", field: str = "file") -> GraspInputs:
     """Load a YAML input file.
 
-    Layout: optional `units: si | paper` (default si), then parameters either flat or in
-    any of the sections `hand`, `object`, `friction`, `simulation`, `start`.
+    Layout: optional `units: si | paper` (default `default_units`), then parameters
+    either flat or in the sections `hand`, `object`, `friction`, `simulation`, `start`
+    (see SECTIONS), each field once. InputError names `field` for a file that cannot be
+    read or parsed, else the offending input (inputs_from_document).
     """
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
-        raise InputError("file", str(p), f"cannot be read ({exc.strerror})") from None
+        raise InputError(field, str(p), f"cannot be read ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise InputError(field, str(p), "is not UTF-8 text") from None
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise InputError("file", str(p), f"is not valid YAML ({exc})") from None
-    if doc is None:
-        doc = {}
-    if not isinstance(doc, dict):
-        raise InputError("file", str(p), "must hold a mapping of parameters")
-    units = doc.pop("units", "si")
-    flat: dict[str, Any] = {}
-    for key, value in doc.items():
-        if key in ("hand", "object", "friction", "simulation", "start") and isinstance(value, dict):
-            for k, v in value.items():
-                flat[str(k)] = v
-        else:
-            flat[str(key)] = value
-    return GraspInputs.from_mapping(flat, units=units)
+        msg = " ".join(str(exc).split())
+        raise InputError(field, str(p), f"is not valid YAML ({msg})") from None
+    return inputs_from_document(doc, str(p), default_units=default_units, field=field)

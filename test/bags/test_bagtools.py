@@ -232,8 +232,8 @@ def test_cli_bag_recover(
     doc = json.loads(capsys.readouterr().out)
     assert doc["total"] == expected and doc["output"] == str(tmp_path / "j")
 
-    # the destination exists now: one line on stderr, exit status 1
-    assert cli.main(["bag-recover", str(killed)]) == 1
+    # the destination exists now: bad input, one line on stderr, exit status 2
+    assert cli.main(["bag-recover", str(killed)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "destination exists" in err and str(dst) in err
 

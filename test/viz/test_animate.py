@@ -47,4 +47,4 @@ def test_cli_mp4_and_bad_suffix(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert out.read_bytes()[4:8] == b"ftyp"  # an MP4 container
     assert main(["animate", "--out", str(tmp_path / "a.avi")]) == 2
     err = capsys.readouterr().err
-    assert "output" in err and len(err.strip().splitlines()) == 1
+    assert "--out" in err and len(err.strip().splitlines()) == 1
