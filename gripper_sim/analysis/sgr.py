@@ -195,7 +195,7 @@ class GridInterrupted(KeyboardInterrupt):
 
 def _duration(seconds: float) -> str:
     if seconds < 60.0:
-        return f"{seconds:.0f} s" if seconds >= 1.0 else "under a second"
+        return f"{max(seconds, 1.0):.0f} s"
     minutes, sec = divmod(round(seconds), 60)
     if minutes < 60:
         return f"{minutes} min {sec} s"

@@ -12,6 +12,7 @@ import argparse
 import json
 import sys
 
+from ..errors import InputError
 from ..model.params import GraspInputs
 from . import sgr as _sgr
 from . import simulate as _simulate
@@ -52,7 +53,10 @@ def run(args: argparse.Namespace) -> int:
 
     inputs = GraspInputs()
     step = positive_number("--grid-step", args.grid_step)
-    grid_starts(inputs, step)  # a step the grid refuses is named before any work
+    try:  # a step the grid refuses is named before any work
+        grid_starts(inputs, step)
+    except InputError as exc:
+        raise InputError("--grid-step", args.grid_step, exc.allowed) from None
     out = writable_dir(args.out)
     result = compute_sgr(
         inputs,

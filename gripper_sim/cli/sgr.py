@@ -18,6 +18,7 @@ import uuid
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..errors import InputError
 from ..model.params import GraspInputs
 from . import emit
 from . import simulate as _simulate
@@ -123,7 +124,10 @@ def run(args: argparse.Namespace) -> int:
 
     inputs = _simulate.build_inputs(args)
     step = grid_step(args)
-    n = grid_starts(inputs, step).n  # validates the step before anything is written
+    try:  # the step is checked before anything is written
+        n = grid_starts(inputs, step).n
+    except InputError as exc:
+        raise InputError("--grid-step", args.grid_step, exc.allowed) from None
     out = writable_dir(args.out)
     print(f"sgr: {n:,} starts ...", file=sys.stderr, flush=True)
     try:

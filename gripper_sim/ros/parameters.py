@@ -6,8 +6,8 @@ refusal names the field, the value and what is allowed.
 
 ROS parameters cannot be null: for the two optional fields, 0.0 means unset
 (`F_r = 0`: use T_A..T_D; `mass = 0`: rho pi R^2 H). Numeric fields accept integers
-(`L_L:=1`) and store them as doubles (an integer no double equals exactly is refused). A
-`-p` override that rcl dropped for its type (spin.check_override) is an InputError too.
+(`L_L:=1`) and store them as doubles (an integer no double equals exactly is refused). An
+override of a name no node of the process declares is an InputError (spin.check_overrides).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from ..protocol.parameters import (
     to_ros,
     unit,
 )
-from .spin import check_override, check_overrides
+from .spin import check_overrides
 
 __all__ = [
     "descriptor",
@@ -55,20 +55,16 @@ def descriptor(name: str) -> ParameterDescriptor:
 
 
 def declare_grasp_parameters(node: Node, defaults: GraspInputs | None = None) -> None:
-    """Declare every GraspInputs field on `node` (overrides from --params-file / -p win).
-
-    InputError if rcl dropped a `-p` override for its type (e.g. `-p R:=abc` over the
-    params file's double)."""
+    """Declare every GraspInputs field on `node` (overrides from --params-file / -p win)."""
     base = defaults if defaults is not None else GraspInputs()
     ints = []
     for name in FIELDS:
         value = node.declare_parameter(
             name, to_ros(name, getattr(base, name)), descriptor(name)
         ).value
-        kind = Parameter.Type.STRING if name in STRING_FIELDS else Parameter.Type.DOUBLE
-        check_override(node, name, value, kind)
         # integer overrides (-p L_L:=1) are stored as doubles from the start
-        if kind == Parameter.Type.DOUBLE and isinstance(value, int) and not isinstance(value, bool):
+        numeric = name not in STRING_FIELDS
+        if numeric and isinstance(value, int) and not isinstance(value, bool):
             exact = exact_float(value)
             if exact is not None:
                 ints.append(Parameter(name, Parameter.Type.DOUBLE, exact))
@@ -79,8 +75,8 @@ def declare_grasp_parameters(node: Node, defaults: GraspInputs | None = None) ->
 def grasp_inputs(node: Node) -> GraspInputs:
     """The node's parameters as GraspInputs, start checked (InputError names the field).
 
-    Called once the node has declared all its parameters, it first checks that no `-p`
-    override of any of them was dropped by rcl for its type (spin.check_overrides)."""
+    Called once the node has declared all its parameters, it first checks that every
+    override rcl found names a declared parameter (spin.check_overrides)."""
     check_overrides(node)
     values = {name: node.get_parameter(name).value for name in FIELDS}
     inputs = _build(values)

@@ -150,6 +150,11 @@ def validate_parameter(name: str, value: Any) -> str | None:
     if name == "output":
         if not isinstance(value, str) or not value.strip():
             return "must be a non-empty directory path"
+        out = Path(value)
+        if out.exists() and not out.is_dir():
+            return "is a file; must be a directory that receives the bags"
+        if out.is_dir() and ((out / "metadata.yaml").exists() or any(out.glob("*.mcap"))):
+            return "is itself a bag; give the directory that should receive the new bags"
     elif name == "bag_name":
         if not isinstance(value, str) or not value.strip():
             return "must be a non-empty directory name"

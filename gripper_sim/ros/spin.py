@@ -9,33 +9,29 @@ abort the build), the nodes are destroyed in order and the process exits with st
 An invalid parameter ends the process with one log line and status 2, no traceback; an
 exception escaping a callback (single executor) ends it with status 1.
 
-Command-line overrides (`-p name:=value`): rcl types each value by its spelling (true,
-integer, double, else string), and where a params file sets the same name with another
-type it keeps one of the two by type rank (bool, integer, double, string, arrays), silently:
-`-p step_count:=2.5` over a file's `step_count: 1` is dropped. `check_overrides` finds such
-a dropped override after the declarations and `declare_typed` makes an override of the
-wrong type either the declared type (an integer for a double, when exact) or an InputError;
-both need the process's arguments, recorded by `remember_arguments` after `rclpy.init`.
+Parameters are declared plainly (`declare_typed`, `Node.declare_parameter`); rcl parses
+the command line and the params files and merges them itself (docs/ROS.md, "Parameters").
+What the nodes add on top is a check of names: `check_overrides` compares the overrides
+rcl parsed for a node (rclpy's `Node._parameter_overrides`) with the parameters the
+process's nodes declared (and, for sim_node and grasp_controller, the names of the params
+file they share), so that a misspelt name in a params file or a `-p` rule ends the
+start-up instead of being ignored, and it refuses a run-time set of an undeclared
+parameter with its name.
 """
 
 from __future__ import annotations
 
-import copy
+import difflib
 import gc
-import math
-import re
 import signal
-import sys
 import threading
 import weakref
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from types import FrameType
 from typing import Any
 
 import rclpy
-import yaml
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.context import Context
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -46,7 +42,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from ..errors import GripperSimError, InputError
-from ..protocol.parameters import exact_float
+from ..protocol.parameters import FIELDS, exact_float
 
 __all__ = [
     "EXIT_OK",
@@ -57,14 +53,9 @@ __all__ = [
     "executor_kind",
     "make_executor",
     "run_nodes",
-    "Override",
-    "command_line_overrides",
-    "ros_flags",
-    "parameter_rule",
-    "rcl_value",
     "remember_arguments",
-    "check_override",
     "check_overrides",
+    "undeclared_reason",
     "declare_typed",
     "parameter_error_line",
 ]
@@ -101,175 +92,84 @@ class _Stop:
             raise KeyboardInterrupt
 
 
-# ---------------------------------------------------------------------- -p overrides
-@dataclass(frozen=True)
-class Override:
-    """One `-p [node:]name:=value` of the command line, its value typed as rcl types it
-    (None: a value rcl would refuse, or one this module cannot type)."""
-
-    node: str | None
-    name: str
-    text: str
-    value: Any
-
-    def applies_to(self, node_name: str) -> bool:
-        return self.node is None or self.node == node_name
-
-
-_VALUE_FLAGS = frozenset(
-    {
-        "-p", "--param", "-r", "--remap", "--params-file", "-e", "--enclave", "--log-level",
-        "--log-config-file",
-    }
-)  # fmt: skip
-_TRUE = frozenset(["Y", "y", "yes", "Yes", "YES", "true", "True", "TRUE", "on", "On", "ON"])
-_FALSE = frozenset(["N", "n", "no", "No", "NO", "false", "False", "FALSE", "off", "Off", "OFF"])
-_YAML_SPECIAL = {f"{sign}.{word}": math.inf for sign in ("", "+") for word in ("inf", "Inf", "INF")}
-_YAML_SPECIAL |= {f"-.{word}": -math.inf for word in ("inf", "Inf", "INF")}
-_YAML_SPECIAL |= {f".{word}": math.nan for word in ("nan", "NaN", "NAN")}
-# C strtol(base 0) and strtod, consuming the whole text (what rcl_yaml_param_parser asks)
-_C_INT = re.compile(r"\s*([+-]?)(?:0[xX]([0-9a-fA-F]+)|(0[0-7]*)|([1-9][0-9]*))")
-_C_DECIMAL = re.compile(r"\s*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
-_C_HEX = re.compile(
-    r"\s*[+-]?0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][+-]?[0-9]+)?"
-)
-_C_SPECIAL = re.compile(r"\s*[+-]?(?:inf(?:inity)?|nan(?:\([0-9A-Za-z_]*\))?)", re.IGNORECASE)
-_INT64 = (-(2**63), 2**63 - 1)
-_INT_FOR_DOUBLE = (Parameter.Type.INTEGER, Parameter.Type.DOUBLE)
-#: Weak: a Context that is gone takes its arguments with it.
-_ARGUMENTS: weakref.WeakKeyDictionary[Context, list[Override]] = weakref.WeakKeyDictionary()
-
-
-def _rcl_scalar(text: str, quoted: bool) -> Any:
-    """A YAML scalar as rcl_yaml_param_parser's get_value() types it."""
-    if quoted:
-        return text
-    if text in _TRUE:
-        return True
-    if text in _FALSE:
-        return False
-    if (mi := _C_INT.fullmatch(text)) is not None:
-        sign, hexa, octal, decimal = mi.groups()
-        if hexa is not None:
-            v = int(hexa, 16)
-        elif octal is not None:
-            v = int(octal, 8)
-        else:
-            v = int(decimal)
-        v = -v if sign == "-" else v
-        if _INT64[0] <= v <= _INT64[1]:  # strtol sets ERANGE beyond: then strtod decides
-            return v
-    if text in _YAML_SPECIAL:
-        return _YAML_SPECIAL[text]
-    if _C_SPECIAL.fullmatch(text):
-        return float(text.strip().split("(")[0])
-    if _C_DECIMAL.fullmatch(text):
-        number, mantissa = float(text), re.split("[eE]", text)[0]
-    elif _C_HEX.fullmatch(text):
-        number, mantissa = float.fromhex(text.strip()), re.split("[pP]", text)[0][2:]
-    else:
-        return text
-    if math.isinf(number) or 0.0 < abs(number) < sys.float_info.min:
-        return text  # strtod's ERANGE (overflow, underflow): rcl takes it as a string
-    if number == 0.0 and mantissa.strip(" \t\n+-0.xX"):
-        return text  # underflow to zero
-    return number
-
-
-def rcl_value(text: str) -> Any:
-    """The value of `-p name:=<text>` as rcl types it: bool, int, float, str or a list of
-    one of them; None if rcl would refuse it (empty, mixed list, mapping) or it is unclear."""
-    try:
-        node = yaml.compose(text)
-    except yaml.YAMLError:
-        return None
-    if isinstance(node, yaml.ScalarNode):
-        if node.value == "" and node.style not in ("'", '"'):
-            return None
-        return _rcl_scalar(node.value, node.style in ("'", '"'))
-    if isinstance(node, yaml.SequenceNode):
-        items = []
-        for item in node.value:
-            if not isinstance(item, yaml.ScalarNode):
-                return None
-            items.append(_rcl_scalar(item.value, item.style in ("'", '"')))
-        if not items or len({type(v) for v in items}) != 1:
-            return None
-        return items
-    return None
-
-
-def ros_flags(args: Sequence[str]) -> list[tuple[str, str]]:
-    """(flag, value) of every flag that takes a value (`-p`, `--params-file`, `-r`, ...)
-    inside the `--ros-args` sections of `args`, in order."""
-    out: list[tuple[str, str]] = []
-    inside = False
-    tokens = iter(args)
-    for token in tokens:
-        if token == "--ros-args":
-            inside = True
-        elif not inside:
-            continue
-        elif token == "--":
-            inside = False
-        elif token in _VALUE_FLAGS:
-            value = next(tokens, None)
-            if value is not None:
-                out.append((token, value))
-    return out
-
-
-def parameter_rule(flag: str, rule: str) -> Override | None:
-    """The Override of one (flag, value) of `ros_flags` if it is a `-p [node:]name:=value`."""
-    target, sep, text = rule.partition(":=")
-    if flag not in ("-p", "--param") or not sep:
-        return None
-    node, colon, name = target.rpartition(":")
-    return Override(node if colon else None, name, text, rcl_value(text))
-
-
-def command_line_overrides(args: Sequence[str]) -> list[Override]:
-    """Every `-p`/`--param` rule inside the `--ros-args` sections of `args`, in order."""
-    rules = (parameter_rule(flag, value) for flag, value in ros_flags(args))
-    return [rule for rule in rules if rule is not None]
+# ---------------------------------------------------------------------- parameter names
+#: Names declared by the nodes of each context so far: the nodes of one process share
+#: its command line, so a name is unknown only if none of them declares it.
+_DECLARED: weakref.WeakKeyDictionary[Context, set[str]] = weakref.WeakKeyDictionary()
 
 
 def remember_arguments(context: Context, args: Sequence[str] | None) -> None:
-    """Keep the `-p` overrides of the arguments `context` was initialised with (None:
-    sys.argv, as rclpy.init) for `check_overrides` and `declare_typed`."""
-    _ARGUMENTS[context] = command_line_overrides(sys.argv if args is None else args)
+    """Kept for its callers: rcl keeps the arguments of `context` itself (each node's
+    overrides are parsed by rcl when the node is created), so nothing is recorded but
+    the context's (still empty) set of declared names."""
+    _DECLARED.setdefault(context, set())
 
 
-def _overrides(node: Node) -> dict[str, Override]:
-    """The command-line overrides that apply to `node`, by name (the last one wins)."""
-    found: dict[str, Override] = {}
-    for o in _ARGUMENTS.get(node.context, []):
-        if o.applies_to(node.get_name()):
-            found[o.name] = o
-    return found
+def _nearest(name: str, known: Sequence[str]) -> str:
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.5)
+    if not close:  # case and separators are common slips
+        folded = {k.lower().replace("_", ""): k for k in known}
+        hit = difflib.get_close_matches(name.lower().replace("_", ""), list(folded), n=1)
+        close = [folded[h] for h in hit]
+    return f"; did you mean {close[0]}?" if close else ""
 
 
-def _type_of(value: Any) -> Parameter.Type | None:
-    if isinstance(value, list):
-        if not value:
-            return None
-        element = _type_of(value[0])
-        arrays = {
-            Parameter.Type.BOOL: Parameter.Type.BOOL_ARRAY,
-            Parameter.Type.INTEGER: Parameter.Type.INTEGER_ARRAY,
-            Parameter.Type.DOUBLE: Parameter.Type.DOUBLE_ARRAY,
-            Parameter.Type.STRING: Parameter.Type.STRING_ARRAY,
-        }
-        return arrays.get(element) if element is not None else None
-    if isinstance(value, bool):
-        return Parameter.Type.BOOL
-    if isinstance(value, int):
-        return Parameter.Type.INTEGER
-    if isinstance(value, float):
-        return Parameter.Type.DOUBLE
-    if isinstance(value, str):
-        return Parameter.Type.STRING
-    return None
+def undeclared_reason(node: Node, name: str) -> str:
+    """Why `name` is refused by `node`: it declares no such parameter, and the nearest
+    name it does declare."""
+    known = sorted(node._parameters)  # rclpy keeps the declared names here
+    return f"{node.get_name()} declares no parameter {name!r}{_nearest(name, known)}"
+
+
+def _refuse_undeclared(node: Node) -> None:
+    """Make a set of an undeclared parameter (the SetParameters services call
+    set_parameters_atomically) fail with its name instead of rclpy's reason, which names
+    nothing in this rclpy (`Invalid access to undeclared parameter(s): []`)."""
+    if getattr(node, "_gripper_sim_guarded", False):
+        return
+    original = node.set_parameters_atomically
+
+    def guarded(parameter_list: list[Parameter]) -> SetParametersResult:
+        for p in parameter_list:
+            if not node.has_parameter(p.name):
+                return SetParametersResult(successful=False, reason=undeclared_reason(node, p.name))
+        return original(parameter_list)
+
+    node.set_parameters_atomically = guarded  # type: ignore[method-assign]
+    node._gripper_sim_guarded = True  # type: ignore[attr-defined]
+
+
+def _shared_file_names() -> frozenset[str]:
+    """The names of the params file sim_node and grasp_controller share (its `/**` entry,
+    config/gripper_sim.params.yaml): every GraspInputs field, `executor` and sim_node's
+    own parameters, which grasp_controller leaves alone."""
+    from .sim_node import NODE_PARAMETERS  # here: sim_node imports this module
+
+    return frozenset([*FIELDS, "executor", *(name for name, _, _ in NODE_PARAMETERS)])
+
+
+def check_overrides(node: Node) -> None:
+    """InputError if rcl found an override (a `-p` rule or a params file's entry for this
+    node) of a parameter that no node of this process has declared, naming it and the
+    nearest declared name. A node that declares the GraspInputs fields (sim_node,
+    grasp_controller) also accepts the other names of their shared params file.
+    Call it once `node` has declared its parameters; it also makes a run-time set of an
+    undeclared parameter fail with that parameter's name."""
+    declared = _DECLARED.setdefault(node.context, set())
+    declared.update(node._parameters)
+    _refuse_undeclared(node)
+    known = set(declared)
+    if all(node.has_parameter(name) for name in FIELDS):
+        known |= _shared_file_names()
+    overrides = node._parameter_overrides  # rcl's own parse and merge
+    for name in overrides:
+        if name not in known:
+            raise InputError(
+                name,
+                overrides[name].value,
+                f"unknown parameter (from -p or a params file): {node.get_name()} declares "
+                f"no parameter of this name{_nearest(name, sorted(known))}",
+            )
 
 
 _KINDS = {
@@ -285,95 +185,28 @@ _KINDS = {
 }
 
 
-def check_override(node: Node, name: str, kept: Any, kind: Parameter.Type | None) -> None:
-    """InputError if rcl dropped the command-line override of `name` for its type.
-
-    rcl keeps, per name, the value whose type ranks first (bool, integer, double, string,
-    arrays: the order of Parameter.Type), so a dropped override shows as a declared value
-    `kept` of a lower rank than the override's. `kind` is the parameter's type (None: any).
-    """
-    override = _overrides(node).get(name)
-    if override is None:
-        return
-    wanted, got = _type_of(override.value), _type_of(kept)
-    if wanted is None or got is None or got.value >= wanted.value:
-        return
-    if kind is not None and (wanted == kind or (wanted, kind) == _INT_FOR_DOUBLE):
-        spelling = repr(float(kept)) if (got, kind) == _INT_FOR_DOUBLE else _KINDS[kind]
-        raise InputError(
-            name,
-            override.value,
-            f"dropped by rcl, which keeps the params file's {kept!r} ({_KINDS[got]}) for a "
-            f"-p value of another type; write {name} in the file as {spelling}",
-        )
-    raise InputError(
-        name,
-        override.value,
-        f"must be {_KINDS[kind or got]}: rcl silently drops a -p value of another type than "
-        f"the params file's, and kept {kept!r}",
-    )
-
-
-def check_overrides(node: Node) -> None:
-    """`check_override` for every declared parameter of `node` that has a `-p` override
-    (call it once the node has declared its parameters)."""
-    for name in _overrides(node):
-        if node.has_parameter(name):
-            descriptor = node.describe_parameter(name)
-            kind = None if descriptor.dynamic_typing else Parameter.Type(descriptor.type)
-            check_override(node, name, node.get_parameter(name).value, kind)
-
-
 def declare_typed(node: Node, name: str, default: Any, descriptor: ParameterDescriptor) -> Any:
     """Declare `name` with the type of `default` (static typing) and return its value.
 
-    An override of another type (rclpy would raise InvalidParameterTypeException with a
-    long message) becomes the declared type when that loses nothing (an integer for a
-    double, when the double is exact); otherwise InputError names the parameter, the value
-    and the type allowed."""
-    kind = _type_of(default)
+    An override of another type is an InputError naming the parameter, the value and the
+    type allowed; an integer for a double is taken as that double when it is exact
+    (`-p real_time_factor:=2`)."""
     try:
-        value = node.declare_parameter(name, default, descriptor).value
+        return node.declare_parameter(name, default, descriptor).value
     except InvalidParameterTypeException:
-        pass
-    else:
-        check_override(node, name, value, kind)
-        return value
-    loose = copy.deepcopy(descriptor)  # read the override as given, then declare it typed
-    loose.dynamic_typing, loose.read_only = True, False
-    value = node.declare_parameter(name, default, loose).value
-    node.undeclare_parameter(name)
-    check_override(node, name, value, kind)
-    coerced = None
-    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-        coerced = exact_float(value)
-    if coerced is None:
-        allowed = _KINDS[kind] if kind is not None else f"of the type of {default!r}"
-        raise InputError(name, value, f"must be {allowed}")
-    return node.declare_parameter(name, coerced, descriptor, ignore_override=True).value
-
-
-_TYPE_ERROR = re.compile(
-    r"Trying to set parameter '(?P<name>[^']*)' to '(?P<value>.*)' of type '\w+', "
-    r"expecting type '(?:Type\.)?(?P<type>\w+)'"
-)
+        given = node._parameter_overrides[name].value  # what rcl parsed
+    exact = None
+    if isinstance(default, float) and isinstance(given, int) and not isinstance(given, bool):
+        exact = exact_float(given)
+    if exact is None:
+        kind = _KINDS.get(Parameter.Type.from_parameter_value(default), f"like {default!r}")
+        raise InputError(name, given, f"must be {kind}")
+    return node.declare_parameter(name, exact, descriptor, ignore_override=True).value
 
 
 def parameter_error_line(exc: ParameterException) -> str:
-    """One line for a parameter rclpy refused at declaration. A type error (an override of
-    a statically typed parameter declared without `declare_typed`) reads like an InputError:
-    `invalid parameter name = value: must be ...`; anything else keeps rclpy's text."""
-    text = " ".join(str(exc).split())
-    match = _TYPE_ERROR.search(text)
-    if match is None or match["type"] not in Parameter.Type.__members__:
-        return f"invalid parameter: {text}"
-    name, kind = match["name"], Parameter.Type[match["type"]]
-    given = [o.value for o in _ARGUMENTS.get(rclpy.get_default_context(), []) if o.name == name]
-    value = given[-1] if given and given[-1] is not None else match["value"]
-    allowed = _KINDS.get(kind, kind.name)
-    if kind == Parameter.Type.DOUBLE and _type_of(value) == Parameter.Type.INTEGER:
-        allowed += f" written as a double ({float(value)!r}; this parameter takes no integer)"
-    return f"invalid parameter {name} = {value!r}: must be {allowed}"
+    """One line for a parameter rclpy refused at declaration, in rclpy's words."""
+    return f"invalid parameter: {' '.join(str(exc).split())}"
 
 
 def declare_executor_parameter(node: Node) -> None:
@@ -448,7 +281,6 @@ def run_nodes(
     except Exception as exc:  # malformed --ros-args: rcl says why
         print(f"{name}: error: {' '.join(str(exc).split())}", flush=True)
         return EXIT_BAD_INPUT
-    remember_arguments(rclpy.get_default_context(), args)
     nodes: list[Node] = []
     ex: Executor | None = None
     status = EXIT_OK
@@ -457,6 +289,8 @@ def run_nodes(
             for make in factories:
                 made = make()
                 nodes.extend([made] if isinstance(made, Node) else made)
+            for node in nodes:  # every node has declared its parameters by now
+                check_overrides(node)
             ex = make_executor(executor_kind(nodes))
             for node in nodes:
                 ex.add_node(node)

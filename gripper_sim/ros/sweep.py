@@ -48,6 +48,8 @@ from ..bags.manifest import (
 )
 from ..errors import InputError, RosError
 from ..model.params import GraspInputs
+from .publication import ENV as PUBLICATION_ENV
+from .publication import publication_mode_for
 
 __all__ = [
     "params_yaml",
@@ -225,6 +227,8 @@ def _ros_env(domain_id: int) -> dict[str, str]:
     env["PYTHONPATH"] = os.pathsep.join([root, env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     env["PYTHONUNBUFFERED"] = "1"
     env["RCUTILS_COLORIZED_OUTPUT"] = "0"
+    # the nodes run in lockstep: synchronous publication suits it (ros/publication.py)
+    env.setdefault(PUBLICATION_ENV, publication_mode_for("lockstep"))
     return env
 
 

@@ -169,10 +169,6 @@ def test_bad_startup_parameter_is_one_line(
 @pytest.mark.parametrize(
     ("module", "override", "field", "allowed"),
     [
-        # rcl keeps the params file's value when the -p value's type ranks after it
-        ("sim_node", "step_count:=2.5", "step_count = 2.5", "must be an integer"),
-        ("sim_node", "mode:=[lockstep]", "mode = ['lockstep']", "must be a string"),
-        ("grasp_controller", "R:=abc", "R = 'abc'", "must be a number"),
         # rclpy refuses another type than the declared one
         ("sim_node", "with_controller:=1", "with_controller = 1", "must be true or false"),
         ("grasp_controller", "executor:=1", "executor = 1", "must be a string"),
@@ -189,7 +185,7 @@ def test_override_of_another_type_is_one_line(
     lone: NodeProcs, module: str, override: str, field: str, allowed: str
 ) -> None:
     """A -p value of the wrong type ends the node with one line naming the parameter, the
-    value and what is allowed (rcl alone would drop some of them silently)."""
+    value and what is allowed."""
     proc = lone.node(module, override)
     status = lone.wait(proc)
     out = lone.output(proc)
@@ -197,19 +193,6 @@ def test_override_of_another_type_is_one_line(
     assert status == 2, out
     assert len(lines) == 1 and "Traceback" not in out, out
     assert f"invalid parameter {field}: {allowed}" in lines[0], out
-
-
-def test_override_dropped_for_the_files_type_is_one_line(lone: NodeProcs, tmp_path: Path) -> None:
-    """A params file's integer for a double field wins over a -p double in rcl: refused."""
-    params = tmp_path / "int.params.yaml"
-    params.write_text("/**:\n  ros__parameters:\n    t_max: 10\n")
-    argv = [sys.executable, "-m", "gripper_sim.ros.grasp_controller", "--ros-args"]
-    proc = lone.start("ctl", [*argv, "--params-file", str(params), "-p", "t_max:=12.5"])
-    assert lone.wait(proc) == 2, lone.output(proc)
-    lines = [ln for ln in lone.output(proc).splitlines() if ln.strip()]
-    assert len(lines) == 1, lines
-    assert "invalid parameter t_max = 12.5: dropped by rcl" in lines[0], lines
-    assert "write t_max in the file as 10.0" in lines[0], lines
 
 
 def test_integer_override_of_a_double_is_coerced(lone: NodeProcs) -> None:
