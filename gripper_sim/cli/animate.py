@@ -12,7 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ..errors import BagInputError, InputError
+from ..errors import BagError, BagInputError, InputError
 from . import emit
 from . import simulate as _simulate
 from .guards import positive_int, positive_number, writable_file, write_failure
@@ -62,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
             frames = frames_from_bag(args.bag, inputs)
         except BagInputError as exc:
             raise InputError("--bag", exc.value, exc.allowed) from None
+        except BagError as exc:  # a bag, but not one of a trial (no joints, undecodable)
+            raise InputError("--bag", args.bag, str(exc)) from None
     else:
         frames = frames_from_trial(simulate(inputs))
     duration = float(frames.t[-1])
