@@ -114,6 +114,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except OSError as exc:  # a file a subcommand did not check first: one line, no traceback
+        where = f" {exc.filename}:" if exc.filename else ""
+        sys.stderr.write(f"gripper-sim {args.command}: error:{where} {exc.strerror or exc}\n")
+        return EXIT_FAILED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -32,7 +32,7 @@ from ..analysis.optimize import (
 from ..analysis.sweep import evaluator_for
 from ..errors import InputError
 from . import simulate as _simulate
-from .guards import writable_dir, write_failure
+from .guards import positive_int, writable_dir, write_failure
 from .sweep import add_scale_out_arguments, grid_step_si
 
 NAME = "optimize"
@@ -107,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
         xtol=args.xtol,
     )
     settings.check()
+    positive_int("--task-threads", args.task_threads)
     out = writable_dir(args.out)
     evaluator = evaluator_for(args.scheduler, args.task_threads)
 

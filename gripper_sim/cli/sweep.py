@@ -47,7 +47,7 @@ from ..analysis.sweep import (
 )
 from ..errors import InputError
 from . import simulate as _simulate
-from .guards import writable_dir, write_failure
+from .guards import positive_int, writable_dir, write_failure
 
 NAME = "sweep"
 HELP = "Sweep inputs (cross product): SGR at every point, resumable, local or on Dask."
@@ -148,7 +148,7 @@ class Estimate:
         self.t0 = time.perf_counter()
 
     def point(self, _result: object) -> None:
-        if self.told or not self.todo:
+        if self.told or not self.todo or self.todo < 2:
             return
         self.told = True
         first = time.perf_counter() - self.t0
@@ -250,6 +250,7 @@ def run(args: argparse.Namespace) -> int:
     axes = tuple(parse_axis(t, args.units) for t in args.param)
     spec = SweepSpec(base, axes, grid_step_si(args.grid_step, args.units))
     spec.plan()  # every point validated before any connection, file or computation
+    positive_int("--task-threads", args.task_threads)
     out = writable_dir(args.out)
     evaluator = evaluator_for(args.scheduler, args.task_threads)
     estimate = Estimate("sweep")

@@ -83,6 +83,8 @@ def test_bad_input_is_exit_2_and_one_line(
         (["demo", "--grid-step", "0"], "--grid-step"),
         (["ros-sweep", "--bags", "/proc/foo"], "--bags"),
         (["bag-recover", "missing.mcap"], "SRC"),
+        (["sweep", "--param", "L_r=0.5", "--task-threads", "0"], "--task-threads"),
+        (["optimize", "--vary", "L_r=0.5:1.0", "--task-threads", "-2"], "--task-threads"),
     ],
 )
 def test_flag_variants_name_the_flag(
@@ -100,6 +102,17 @@ def test_flag_variants_name_the_flag(
 
 
 # ---------------------------------------------------------------------- exit status 1
+def test_an_unchecked_os_error_is_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The safety net of main(): an OSError a subcommand did not turn into an error of its
+    own is one line and exit status 1, not a traceback (`reproduce` checks no --out)."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["reproduce", "--out", "/proc/foo"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "/proc/foo" in err, err
+
+
 #: Patches run in the child before main(): each fills the disk at one write.
 FULL_DISK = """
 import sys
