@@ -1,7 +1,11 @@
 """The `gripper-sim` command line: one module per subcommand, listed in SUBCOMMANDS.
 
 Each subcommand module defines `NAME`, `HELP`, `add_arguments(parser)` and
-`run(args) -> int`. Bad input ends with exit status 2 and one line on stderr.
+`run(args) -> int`. The rule for all of them (README, "Errors and exit status"): exit
+status 2 and one line on stderr naming the input for anything the user gave wrong
+(InputError), 1 and one line for a failure of the run itself (GripperSimError, or an
+OSError no subcommand turned into one), 130 on Ctrl-C; never a traceback for a user's
+mistake.
 """
 
 from __future__ import annotations

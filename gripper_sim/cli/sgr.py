@@ -4,7 +4,13 @@ Takes the same input options as `simulate` (the start position is ignored: every
 the grid is a start). Prints SGR, the outcome counts and the mean successful grasp time,
 and writes the map (sgr_map.png, in the style of Fig. 15), a CSV of every start
 (sgr_starts.csv) and summary.json into `--out` (default results/sgr), written into a
-temporary directory first and moved into place when complete.
+temporary directory first and moved into place when complete. `--out` is checked
+before the grid runs.
+
+On stderr: the grid's size at once, then an estimate timed on a random sample of its
+starts, and a tqdm bar on a terminal. Ctrl-C stops within about a chunk (0.2 s) with exit
+status 130; the finished starts are written to sgr_starts.partial.csv when there are at
+most PARTIAL_MAX of them.
 """
 
 from __future__ import annotations

@@ -386,8 +386,8 @@ class SimNode(Node):
         if current != suits:
             self.get_logger().info(
                 f"publishing is {current} (fixed at start-up); mode {self._mode} runs best "
-                f"with {PUBLICATION_ENV}={suits}: start sim_node with -p mode:={self._mode} "
-                "and without that variable set"
+                f"with {PUBLICATION_ENV}={suits}: start sim_node with that variable set "
+                "(docs/ROS.md, publication mode)"
             )
 
     def _warm_up(self) -> None:
