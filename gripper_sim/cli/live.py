@@ -4,9 +4,13 @@ The trial is the engine's (`Engine` stepped under the `Drive` that grasp_control
 in run_trial's order: drive update, motors off?, time cap?, step, left the workspace?),
 so it ends exactly as `gripper-sim simulate` with the same inputs. Every tick is paced to
 dt / --real-time-factor of wall time and its messages (the ones sim_node publishes, plus
-/tf) go to a Foxglove WebSocket server on loopback (gripper_sim.live.server); the hand
-markers and /trial_id are latched. By default the first trial waits for a client to
-subscribe, so that Foxglove shows it from the start.
+/tf) go to a Foxglove WebSocket server on loopback (gripper_sim.live.server); the scene
+(/tf, /hand/markers, /contact/markers, /joint_limits) and /trial_id are latched, so a
+client that connects after a trial draws its last state; the final state's
+/contact/markers are always sent. /grasp/phase, /grasp/outcome and /trial/status are
+sim_node's and grasp_controller's topics and are neither sent nor advertised here. By
+default the first trial waits for a client to subscribe (to its /trial_id, /tf or
+/hand/markers, sent before the wait), so that Foxglove shows it from the start.
 
 stdout: the ws:// URL and how to open it, then one line per trial (`--json`: one JSON
 object per line: first `url`, `host`, `port`, then per trial `trial_id`, `outcome`,
@@ -34,7 +38,7 @@ if TYPE_CHECKING:
 NAME = "live"
 HELP = "Run grasps in real time and serve them live to Foxglove (WebSocket on loopback)."
 
-__all__ = ["NAME", "HELP", "add_arguments", "run", "LiveTrial", "serve_trial"]
+__all__ = ["NAME", "HELP", "add_arguments", "run", "LiveTrial", "announce_trial", "serve_trial"]
 
 #: Behind by more than this many periods, the pacing stops catching up (as sim_node).
 _RESYNC_PERIODS = 5
@@ -141,6 +145,18 @@ class LiveTrial:
         )
 
 
+def announce_trial(view: LiveView, inputs: GraspInputs, trial_id: int, start_ns: int) -> None:
+    """Serve the latched messages of a new trial: /trial_id, then the scene of its first
+    state (/tf, then /hand/markers), all at sim time `start_ns`."""
+    from ..protocol import messages as m
+    from ..protocol import ticks as live
+
+    t0 = m.split_ns(start_ns)
+    view.log(m.TRIAL_ID, live.TYPES[m.TRIAL_ID], live.trial_id_cdr(trial_id), start_ns)
+    for topic, typename, data in live.trial_messages(inputs, t0):
+        view.log(topic, typename, data, start_ns)
+
+
 def serve_trial(
     view: LiveView,
     inputs: GraspInputs,
@@ -149,15 +165,18 @@ def serve_trial(
     *,
     real_time_factor: float = 1.0,
     marker_rate: float = 30.0,
+    announce: bool = True,
 ) -> LiveTrial:
     """Run one grasp from `inputs`, its first state stamped `start_ns` (sim time), one
-    tick every dt / real_time_factor of wall time, every state served on `view`."""
+    tick every dt / real_time_factor of wall time, every state served on `view` (after
+    `announce_trial`, unless `announce` is False: the caller did it)."""
     from ..core import layout as L
     from ..core.trial import max_steps
     from ..live.pacing import sleep_until
     from ..model.engine import REASONS, Drive, Engine, pack_params
     from ..model.params import BODY_NAMES
     from ..protocol import messages as m
+    from ..protocol import scene
     from ..protocol import ticks as live
 
     engine = Engine(inputs)
@@ -167,10 +186,8 @@ def serve_trial(
     dt_ns = round(inputs.dt * 1e9)
     period = max(1, round(dt_ns / real_time_factor))
     marker_ns = round(1e9 / marker_rate) if marker_rate > 0.0 else 0
-    t0 = m.split_ns(start_ns)
-    view.log(m.TRIAL_ID, live.TYPES[m.TRIAL_ID], live.trial_id_cdr(trial_id), start_ns)
-    for topic, typename, data in live.trial_messages(inputs, t0):
-        view.log(topic, typename, data, start_ns)
+    if announce:
+        announce_trial(view, inputs, trial_id, start_ns)
 
     ns = start_ns
     next_marker = start_ns
@@ -212,6 +229,13 @@ def serve_trial(
         ns += dt_ns
         if engine.outside_workspace():
             termination = "left_workspace"  # the state after the step is served, then stop
+    if marker_ns and text is None:  # the final state's arrows and phases, for late joiners
+        text = live.contact_text(live.phase_text(*drive.phases), engine.contact)
+        for topic, typename, data in live.tick_messages(
+            engine, inputs, m.split_ns(ns), joint_states=False, tf=False, markers_text=text
+        ):
+            if topic in (scene.CONTACT_MARKERS, m.JOINT_LIMITS):
+                view.log(topic, typename, data, ns)
     outcome, reason, contacts = engine.classify()
     if termination == "left_workspace":
         outcome, reason = "failed", REASONS[L.REASON_LEFT_WORKSPACE]
@@ -254,11 +278,6 @@ def run(args: argparse.Namespace) -> int:
                     f"{view.url} (3D panel, display frame palm; Ctrl-C stops)",
                 ]
             )
-        if args.wait:
-            if not args.json:
-                emit(["waiting for a client to subscribe (--no-wait: start at once)"])
-            while not view.watched:
-                time.sleep(0.02)
         dt_ns = round(inputs.dt * 1e9)
         clock_ns = 0
         trial_id = 0
@@ -266,6 +285,12 @@ def run(args: argparse.Namespace) -> int:
             if trial_id:
                 time.sleep(_TRIAL_GAP_S)
             trial_id += 1
+            announce_trial(view, inputs, trial_id, clock_ns + dt_ns)
+            if trial_id == 1 and args.wait:
+                if not args.json:
+                    emit(["waiting for a client to subscribe (--no-wait: start at once)"])
+                while not view.subscribed:
+                    time.sleep(0.02)
             result = serve_trial(
                 view,
                 inputs,
@@ -273,6 +298,7 @@ def run(args: argparse.Namespace) -> int:
                 clock_ns + dt_ns,
                 real_time_factor=args.real_time_factor,
                 marker_rate=args.marker_rate,
+                announce=False,
             )
             clock_ns = result.end_ns
             emit([json.dumps(result.summary()) if args.json else result.line()])

@@ -1,18 +1,29 @@
-"""A Foxglove WebSocket server (foxglove-sdk) that serves ROS 2 CDR messages live.
+"""A Foxglove WebSocket server that serves ROS 2 CDR messages live, to every v1 client.
 
-`LiveView(host, port)` starts the server on a loopback address (port 0: any free port;
-`port` is the one bound) in a foxglove `Context` of its own, so several live views in one
-process never share channels. `log(topic, typename, data, log_time_ns)` sends the CDR
-bytes of one message; each (topic, typename) gets a channel on first use (message
-encoding `cdr`, schema encoding `ros2msg`, schema = the full message definition with its
-dependencies as rosbags writes it into bags), so Foxglove decodes them like a bag.
+`LiveView(host, port)` serves Foxglove's WebSocket protocol v1 under both of its
+subprotocol names (`wire.SUBPROTOCOLS`: `foxglove.sdk.v1` and `foxglove.websocket.v1`,
+so Foxglove, Lichtblick and @foxglove/ws-protocol's FoxgloveClient all connect) from an
+asyncio loop in a thread of its own (`websockets`), on a loopback address (port 0: any
+free port; `port` is the one bound). `log(topic, typename, data, log_time_ns)` sends the
+CDR bytes of one message; each (topic, typename) gets a channel, advertised to every
+client when its first message is logged (so no channel is advertised that carries
+nothing), with message encoding `cdr`, schema encoding `ros2msg` and the full message
+definition with its dependencies as rosbags writes it into bags, so Foxglove decodes
+the messages like a bag's.
 
-Latching: for the topics named in `latched` the last message is kept and sent again,
-from a worker thread, whenever a client subscribes to that channel (foxglove's
-`on_subscribe`), so a client that connects late still gets the hand markers, the trial
-status and the phases. The server cannot address one client, so the subscribers already
-there receive it once more (the same content, stamped with the newest log time seen so
-that no client's clock goes back).
+Late subscribers: the last message of every channel is kept, and a client that
+subscribes to a channel gets it at once, ahead of anything newer on that channel and from
+nobody else (the subscription and the hand-over happen under the lock `log` takes), so
+a subscription never misses a channel's only message. For the topics named in `latched`
+(the scene and the trial: they describe the present) it is handed over with the newest
+log time seen, as a ROS bridge hands over a transient-local message when it gets it, so
+no client's clock goes back; any other channel's last message keeps its own log time,
+so nothing is shown at a time it did not happen.
+
+Each client has a queue of at most BACKLOG messages; when a client cannot keep up the
+oldest message that is not latched is dropped, counted (`dropped`) and reported to that
+client in a `status` warning. `close()` ends every connection with a close frame (1001),
+and a client's close frame is answered (1000).
 
 Only loopback addresses are accepted: the server has no authentication (view it from
 another machine through an SSH tunnel). Nothing here imports rclpy.
@@ -20,31 +31,43 @@ another machine through an SSH tunnel). Nothing here imports rclpy.
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import ipaddress
-import queue
 import threading
 import time
+from collections import deque
 from collections.abc import Iterable
 from functools import lru_cache
 from typing import Any
 
-import foxglove
-from foxglove import Channel, Context, Schema
-from foxglove.websocket import ChannelView, Client, ServerListener, WebSocketServer
+from websockets.asyncio.server import Server, ServerConnection, serve
+from websockets.exceptions import ConnectionClosed
+from websockets.protocol import State
 
 from ..bags.writer import definition
 from ..errors import InputError
-from ..protocol.ticks import LATCHED_TOPICS, TICK_TOPICS, TYPES
+from ..protocol.ticks import LIVE_LATCHED
+from . import wire
 
-__all__ = ["LiveView", "open_live_view", "message_definition", "check_host", "check_port"]
+__all__ = [
+    "LiveView",
+    "open_live_view",
+    "message_definition",
+    "check_host",
+    "check_port",
+    "BACKLOG",
+    "CLOSE_TIMEOUT_S",
+]
 
-MESSAGE_ENCODING = "cdr"
-SCHEMA_ENCODING = "ros2msg"
-#: WebSocket subprotocol the server speaks (foxglove.websocket.v1 is refused).
-SUBPROTOCOL = "foxglove.sdk.v1"
-#: A latched message is re-sent this long after the subscription (see _resend_loop).
-RESEND_DELAY_S = 0.05
+#: Messages queued per client at most; beyond it the oldest unlatched one is dropped.
+BACKLOG = 4096
+#: A client that does not answer the server's close frame is cut off after this long
+#: (only at shutdown; nothing served depends on it).
+CLOSE_TIMEOUT_S = 2.0
 _LOOPBACK_NAMES = ("localhost",)
+#: Marks a queue entry that is a whole frame already (serverInfo, advertise, status).
+_FRAME = -1
 
 
 @lru_cache(maxsize=64)
@@ -87,17 +110,35 @@ def check_port(port: object) -> int:
     return port
 
 
-class _Listener(ServerListener):
-    """foxglove ServerListener: counts subscriptions and queues latched re-sends."""
+# A queued entry: (subscription id or _FRAME, log time ns, payload or frame, latched).
+_Entry = tuple[int, int, bytes, bool]
 
-    def __init__(self, view: LiveView) -> None:
-        self._view = view
 
-    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
-        self._view._subscribed(channel.id, +1)
+class _Client:
+    """One connection: its subscriptions and its queue (guarded by the view's lock)."""
 
-    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
-        self._view._subscribed(channel.id, -1)
+    def __init__(self, ws: ServerConnection, loop: asyncio.AbstractEventLoop) -> None:
+        self.ws = ws
+        self.loop = loop
+        self.subscriptions: dict[int, int] = {}  # subscription id -> channel id
+        self.queue: deque[_Entry] = deque()
+        self.dropped = 0  # since the last status warning
+        self.wake = asyncio.Event()
+        self.woken = False  # a wake-up is scheduled
+
+    def put(self, entry: _Entry) -> None:
+        """Queue one entry, dropping the oldest unlatched message when full (lock held)."""
+        queue = self.queue
+        if len(queue) >= BACKLOG:
+            for k, (sub, _, _, keep) in enumerate(queue):
+                if sub != _FRAME and not keep:
+                    del queue[k]
+                    self.dropped += 1
+                    break
+        queue.append(entry)
+        if not self.woken:
+            self.woken = True
+            self.loop.call_soon_threadsafe(self.wake.set)
 
 
 class LiveView:
@@ -113,31 +154,36 @@ class LiveView:
     ) -> None:
         self.host = check_host(host)
         check_port(port)
+        self.name = name
         self._latched = frozenset(latched)
-        self._context = Context()
-        self._channels: dict[tuple[str, str], Channel] = {}
         self._lock = threading.Lock()
-        self._last: dict[int, bytes] = {}  # channel id -> last message of a latched topic
-        self._subscriptions = 0
+        self._channels: dict[tuple[str, str], wire.ChannelInfo] = {}
+        self._by_id: dict[int, wire.ChannelInfo] = {}
+        self._subscribers: dict[int, dict[_Client, int]] = {}  # channel id -> client: sub
+        self._last: dict[int, tuple[int, bytes]] = {}  # channel id -> last (log time, data)
+        self._clients: list[_Client] = []
         self._log_time = 0
-        self._resend: queue.SimpleQueue[int | None] = queue.SimpleQueue()
+        self._dropped_total = 0
+        self._session = str(time.time_ns())
+        self._closed = False
+        self._loop = asyncio.new_event_loop()
+        self._thread = threading.Thread(target=self._loop.run_forever, name="live_view")
+        self._thread.daemon = True
+        self._thread.start()
         try:
-            self._server: WebSocketServer = foxglove.start_server(
-                name=name,
-                host=self.host,
-                port=port,
-                server_listener=_Listener(self),
-                context=self._context,
-            )
-        except RuntimeError as exc:  # FoxgloveError: "Failed to bind port: ..."
-            reason = str(exc).split(": ", 1)[-1]
+            self._server: Server = asyncio.run_coroutine_threadsafe(
+                self._start(port), self._loop
+            ).result()
+        except OSError as exc:
+            self._stop_loop()
+            reason = exc.strerror or str(exc)
             raise InputError(
                 "port", port, f"cannot serve on {host}:{port} ({reason}); choose a free port"
             ) from None
-        self.port = int(self._server.port)
-        self._worker = threading.Thread(target=self._resend_loop, name="live_view", daemon=True)
-        self._worker.start()
-        self._closed = False
+        except BaseException:
+            self._stop_loop()
+            raise
+        self.port = int(self._server.sockets[0].getsockname()[1])
 
     @property
     def url(self) -> str:
@@ -147,46 +193,59 @@ class LiveView:
 
     @property
     def watched(self) -> bool:
-        """True while at least one client subscribes to at least one channel."""
-        return self._subscriptions > 0
+        """Always True: the view keeps the latched topics' last messages (the current
+        frame tree among them) for clients that join later, so it takes every message."""
+        return True
 
-    def channel(self, topic: str, typename: str) -> Channel:
-        """The channel of (topic, typename), created (and advertised) on first use."""
+    @property
+    def subscribed(self) -> bool:
+        """True while at least one client subscribes to at least one channel."""
+        with self._lock:
+            return any(c.subscriptions for c in self._clients)
+
+    @property
+    def dropped(self) -> int:
+        """Messages dropped so far because a client could not keep up (all clients)."""
+        with self._lock:
+            return self._dropped_total + sum(c.dropped for c in self._clients)
+
+    def channel(self, topic: str, typename: str) -> wire.ChannelInfo:
+        """The channel of (topic, typename), created and advertised on first use."""
         key = (topic, typename)
         found = self._channels.get(key)
         if found is not None:
             return found
-        schema = Schema(
-            name=typename, encoding=SCHEMA_ENCODING, data=message_definition(typename).encode()
-        )
+        schema = message_definition(typename)
         with self._lock:
             found = self._channels.get(key)
             if found is None:
-                found = Channel(
-                    topic, schema=schema, message_encoding=MESSAGE_ENCODING, context=self._context
-                )
+                found = wire.ChannelInfo(len(self._channels) + 1, topic, typename, schema)
                 self._channels[key] = found
+                self._by_id[found.id] = found
+                self._subscribers[found.id] = {}
+                frame = wire.advertise([found])
+                for client in self._clients:
+                    client.put((_FRAME, 0, frame, True))
         return found
 
     def log(self, topic: str, typename: str, data: bytes, log_time_ns: int) -> None:
-        """Send one message (CDR bytes) on `topic`; kept for late subscribers if latched."""
+        """Send one message (CDR bytes) on `topic` (kept as the channel's last message)."""
         channel = self.channel(topic, typename)
-        if log_time_ns > self._log_time:
-            self._log_time = log_time_ns
-        if topic in self._latched:
-            self._last[channel.id()] = data
-        channel.log(data, log_time=log_time_ns)
+        with self._lock:
+            if log_time_ns > self._log_time:
+                self._log_time = log_time_ns
+            self._last[channel.id] = (log_time_ns, data)
+            for client, sub in self._subscribers[channel.id].items():
+                client.put((sub, log_time_ns, data, False))
 
     def close(self) -> None:
-        """Stop the server and the re-send thread (idempotent)."""
+        """Close every connection with a close frame and stop the server (idempotent)."""
         if self._closed:
             return
         self._closed = True
-        self._resend.put(None)
-        self._worker.join(timeout=2.0)
-        self._server.stop()
-        for channel in self._channels.values():
-            channel.close()
+        with contextlib.suppress(RuntimeError):  # the loop is gone already
+            asyncio.run_coroutine_threadsafe(self._shutdown(), self._loop).result()
+        self._stop_loop()
 
     def __enter__(self) -> LiveView:
         return self
@@ -194,38 +253,123 @@ class LiveView:
     def __exit__(self, *exc: Any) -> None:
         self.close()
 
-    # ------------------------------------------------------------------ internals
-    def _subscribed(self, channel_id: int, change: int) -> None:
-        """From the server's thread: count the subscription; queue a latched re-send
-        (logging from inside the server's callback could wait on its own locks)."""
-        with self._lock:
-            self._subscriptions = max(0, self._subscriptions + change)
-        if change > 0 and channel_id in self._last:
-            self._resend.put(channel_id)
+    # ------------------------------------------------------------------ loop thread
+    async def _start(self, port: int) -> Server:
+        return await serve(
+            self._serve_client,
+            self.host,
+            port,
+            subprotocols=list(wire.SUBPROTOCOLS),  # type: ignore[arg-type]
+            compression=None,  # wire.frame writes plain frames
+            close_timeout=CLOSE_TIMEOUT_S,
+            max_size=2**20,
+        )
 
-    def _resend_loop(self) -> None:
-        by_id = {}
-        while (channel_id := self._resend.get()) is not None:
-            # the server calls on_subscribe before the subscription takes effect for
-            # log(): a message sent at once can miss the new subscriber
-            time.sleep(RESEND_DELAY_S)
-            if channel_id not in by_id:
-                by_id = {c.id(): c for c in list(self._channels.values())}
-            data = self._last.get(channel_id)
-            channel = by_id.get(channel_id)
-            if data is not None and channel is not None:
-                channel.log(data, log_time=self._log_time)
+    async def _shutdown(self) -> None:
+        self._server.close()  # close frames (1001) to every client, then wait for them
+        await self._server.wait_closed()
+
+    def _stop_loop(self) -> None:
+        self._loop.call_soon_threadsafe(self._loop.stop)
+        self._thread.join()
+        self._loop.close()
+
+    async def _serve_client(self, ws: ServerConnection) -> None:
+        client = _Client(ws, asyncio.get_running_loop())
+        with self._lock:
+            client.put((_FRAME, 0, wire.server_info(self.name, self._session), True))
+            if self._by_id:
+                client.put((_FRAME, 0, wire.advertise(list(self._by_id.values())), True))
+            self._clients.append(client)
+        writer = asyncio.create_task(self._send_loop(client))
+        try:
+            async for message in ws:
+                if isinstance(message, str):
+                    self._request(client, message)
+                else:
+                    self._status(client, wire.STATUS_ERROR, "this server takes no client data")
+        except ConnectionClosed:
+            pass
+        finally:
+            with self._lock:
+                self._clients.remove(client)
+                self._dropped_total += client.dropped
+                for channel_id in client.subscriptions.values():
+                    self._subscribers[channel_id].pop(client, None)
+                client.subscriptions.clear()
+            writer.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await writer
+
+    async def _send_loop(self, client: _Client) -> None:
+        """Write the client's queue, a batch of whole frames per write, while it is open."""
+        ws = client.ws
+        while True:
+            await client.wake.wait()
+            with self._lock:
+                client.wake.clear()
+                client.woken = False
+                entries, client.queue = client.queue, deque()
+                dropped = client.dropped
+                if dropped:
+                    self._dropped_total += dropped
+                    client.dropped = 0
+            if ws.state is not State.OPEN:
+                return
+            parts = []
+            if dropped:
+                text = f"{dropped} messages dropped: this client did not keep up"
+                parts.append(wire.status(wire.STATUS_WARNING, text))
+            for sub, log_time, data, _ in entries:
+                parts.append(data if sub == _FRAME else wire.message_data(sub, log_time, data))
+            if parts:
+                ws.transport.write(b"".join(parts))
+                await ws.drain()  # waits while the socket's buffer is full
+
+    def _status(self, client: _Client, level: int, text: str) -> None:
+        with self._lock:
+            client.put((_FRAME, 0, wire.status(level, text), True))
+
+    def _request(self, client: _Client, text: str) -> None:
+        """A subscribe or unsubscribe from `client` (other ops: a status error)."""
+        try:
+            request = wire.parse_request(text)
+        except wire.RequestError as exc:
+            self._status(client, wire.STATUS_ERROR, str(exc))
+            return
+        if isinstance(request, wire.Subscribe):
+            for sub, channel_id in request.pairs:
+                self._subscribe(client, sub, channel_id)
+        elif isinstance(request, wire.Unsubscribe):
+            with self._lock:
+                for sub in request.ids:
+                    gone = client.subscriptions.pop(sub, None)
+                    if gone is not None:
+                        self._subscribers[gone].pop(client, None)
+        else:
+            self._status(client, wire.STATUS_ERROR, "this server offers subscribe only")
+
+    def _subscribe(self, client: _Client, sub: int, channel_id: int) -> None:
+        """One subscription, with the channel's latched message handed over at once."""
+        with self._lock:
+            if channel_id not in self._by_id:
+                problem = f"unknown channel id {channel_id}"
+            elif sub in client.subscriptions:
+                problem = f"subscription id {sub} is in use"
+            elif channel_id in client.subscriptions.values():
+                problem = f"already subscribed to channel {channel_id}"
+            else:
+                client.subscriptions[sub] = channel_id
+                self._subscribers[channel_id][client] = sub
+                last = self._last.get(channel_id)
+                if last is not None:
+                    topic = self._by_id[channel_id].topic
+                    log_time = self._log_time if topic in self._latched else last[0]
+                    client.put((sub, log_time, last[1], True))
+                return
+        self._status(client, wire.STATUS_WARNING, f"subscribe ignored: {problem}")
 
 
 def open_live_view(host: str, port: int, *, name: str = "gripper_sim") -> LiveView:
-    """A LiveView with the simulator's latched topics, every TICK_TOPICS and
-    LATCHED_TOPICS channel advertised at once (a client that subscribes on connecting
-    then gets their first message, e.g. the outcome, as it is sent)."""
-    view = LiveView(host, port, latched=LATCHED_TOPICS, name=name)
-    try:
-        for topic in (*TICK_TOPICS, *LATCHED_TOPICS):
-            view.channel(topic, TYPES[topic])
-    except BaseException:
-        view.close()
-        raise
-    return view
+    """A LiveView that latches the simulator's scene and trial topics (`LIVE_LATCHED`)."""
+    return LiveView(host, port, latched=LIVE_LATCHED, name=name)

@@ -36,6 +36,7 @@ __all__ = [
     "object_transform",
     "tf_links_cdr",
     "tf_object_cdr",
+    "tf_tree_cdr",
     "hand_marker_specs",
     "hand_markers_cdr",
     "arrow_scale",
@@ -105,6 +106,9 @@ def _tf_layout(transforms: Sequence[tuple[str, str]]) -> Layout:
 
 TF_LINKS_CDR = _tf_layout([(c, p) for c, p, *_ in link_transforms(0.0, 0.0, (0.0,) * 4)])
 TF_OBJECT_CDR = _tf_layout([(OBJECT_FRAME, DISPLAY_FRAME)])
+TF_TREE_CDR = _tf_layout(
+    [(c, p) for c, p, *_ in link_transforms(0.0, 0.0, (0.0,) * 4)] + [(OBJECT_FRAME, DISPLAY_FRAME)]
+)
 
 
 def _tf_runs(transforms: Sequence[Transform2D], t: tuple[int, int]) -> list[Sequence[float]]:
@@ -122,6 +126,15 @@ def tf_links_cdr(P: float, L_L: float, q: Sequence[float], t: tuple[int, int]) -
 def tf_object_cdr(pose: Sequence[float], t: tuple[int, int]) -> bytes:
     """/tf (tf2_msgs/TFMessage) of the object frame, stamped t."""
     return TF_OBJECT_CDR.pack(*_tf_runs([object_transform(pose)], t))
+
+
+def tf_tree_cdr(
+    P: float, L_L: float, q: Sequence[float], pose: Sequence[float], t: tuple[int, int]
+) -> bytes:
+    """/tf of the whole frame tree in one message (the four links, then the object),
+    stamped t: a client that keeps only the last /tf message can place every frame."""
+    transforms = [*link_transforms(P, L_L, q), object_transform(pose)]
+    return TF_TREE_CDR.pack(*_tf_runs(transforms, t))
 
 
 # ---------------------------------------------------------------------- markers

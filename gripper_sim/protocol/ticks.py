@@ -1,18 +1,22 @@
 """What the live view serves for one engine tick, shared by sim_node and `gripper-sim live`.
 
 `tick_messages` returns (topic, typename, CDR bytes) of everything sim_node publishes for
-a tick, built by the same functions (`messages`, `scene`), plus /tf: the link frames and
-the object frame every tick, which Foxglove's 3D panel needs to place the frame-locked
-hand markers (display frame `palm`). `trial_messages` gives the latched scene of a new
-trial (/hand/markers). The rules of *when* (publish_every, the marker rate, which
-contact bodies) stay with the caller, so the live view shows what sim_node publishes.
+a tick, built by the same functions (`messages`, `scene`), plus /tf: the whole frame tree
+(the link frames and the object frame) in one message every tick, which Foxglove's 3D
+panel needs to place the frame-locked hand markers (display frame `palm`).
+`trial_messages` gives the scene of a new trial: /tf of its first state, then
+/hand/markers, so that no marker is ever older than the first transform of its frame.
+The rules of *when* (publish_every, the marker rate, which contact bodies) stay with the
+caller, so the live view shows what sim_node publishes.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-from ..model.engine import Engine
+from ..core import layout as L
+from ..core.trial import initial_state
+from ..model.engine import Engine, pack_params
 from ..model.params import BODY_NAMES, GraspInputs
 from . import messages as m
 from . import scene
@@ -21,8 +25,8 @@ from .cdr import Layout
 __all__ = [
     "LiveMessage",
     "TYPES",
-    "TICK_TOPICS",
     "LATCHED_TOPICS",
+    "LIVE_LATCHED",
     "tick_messages",
     "trial_messages",
     "trial_id_cdr",
@@ -62,21 +66,6 @@ TYPES: dict[str, str] = {
     m.GRASP_PHASE: STATUS,
     m.GRASP_OUTCOME: STATUS,
 }
-#: Topics advertised as soon as the server starts (the per-tick ones and the scene), so a
-#: client can subscribe before their first message.
-TICK_TOPICS: tuple[str, ...] = (
-    m.JOINT_STATES,
-    scene.TF_TOPIC,
-    m.CLOCK,
-    m.OBJECT_POSE,
-    m.OBJECT_TWIST,
-    m.CONTACT_STATE,
-    *(m.contact_wrench_topic(b) for b in BODY_NAMES),
-    *(m.contact_point_topic(b) for b in BODY_NAMES),
-    scene.CONTACT_MARKERS,
-    m.JOINT_LIMITS,
-    m.MARKERS,
-)
 #: Transient-local in ROS: their last message is sent again to a client that subscribes.
 LATCHED_TOPICS: tuple[str, ...] = (
     m.MARKERS,
@@ -84,6 +73,15 @@ LATCHED_TOPICS: tuple[str, ...] = (
     m.TRIAL_STATUS,
     m.GRASP_PHASE,
     m.GRASP_OUTCOME,
+)
+#: What the live view hands a client that subscribes late: the latched topics and the
+#: current scene (frame tree, force arrows and phase text, torque thresholds), so a client
+#: that joins after the trial draws its last state.
+LIVE_LATCHED: tuple[str, ...] = (
+    *LATCHED_TOPICS,
+    scene.TF_TOPIC,
+    scene.CONTACT_MARKERS,
+    m.JOINT_LIMITS,
 )
 
 
@@ -126,9 +124,8 @@ def tick_messages(
     if joint_states:
         out.append((m.JOINT_STATES, JOINT_STATE, m.joint_state_cdr(engine, t)))
     if tf:
-        tf_topic = scene.TF_TOPIC, scene.TF_TYPE
-        out.append((*tf_topic, scene.tf_links_cdr(inputs.P, inputs.L_L, engine.q.tolist(), t)))
-        out.append((*tf_topic, scene.tf_object_cdr(engine.pose, t)))
+        tree = scene.tf_tree_cdr(inputs.P, inputs.L_L, engine.q.tolist(), engine.pose, t)
+        out.append((scene.TF_TOPIC, scene.TF_TYPE, tree))
     if not full:
         return out
     out.append((m.CLOCK, CLOCK, m.clock_cdr(t)))
@@ -156,5 +153,14 @@ def tick_messages(
 
 
 def trial_messages(inputs: GraspInputs, t: m.Stamp) -> list[LiveMessage]:
-    """The latched scene of a new trial whose first state is stamped `t`: /hand/markers."""
-    return [(m.MARKERS, MARKER_ARRAY, scene.hand_markers_cdr(inputs, t))]
+    """The scene of a new trial whose first state is stamped `t`: /tf of that state (the
+    engine's initial state of `inputs`: the open hand, the disk at its start), then the
+    latched /hand/markers."""
+    st = initial_state(pack_params(inputs))
+    q = st[L.S_Q : L.S_Q + 4].tolist()
+    pose = (float(st[L.S_X]), float(st[L.S_Y]), float(st[L.S_TH]))
+    tree = scene.tf_tree_cdr(inputs.P, inputs.L_L, q, pose, t)
+    return [
+        (scene.TF_TOPIC, scene.TF_TYPE, tree),
+        (m.MARKERS, MARKER_ARRAY, scene.hand_markers_cdr(inputs, t)),
+    ]

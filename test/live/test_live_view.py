@@ -1,12 +1,14 @@
 """The live view: a Foxglove WebSocket server of the simulator's CDR messages.
 
-A Foxglove WebSocket client (python `websockets`, subprotocol foxglove.sdk.v1) on
-loopback reads the serverInfo and advertise messages, subscribes to channels and collects
-the binary message-data frames (opcode 1: subscription id uint32 LE, log time uint64 LE,
-payload). Payloads are decoded with the rosbags Jazzy typestore. The servers are
-`LiveView` in this process, `gripper-sim live` and a real sim_node with
-`foxglove_port`. Every wait ends as soon as its condition holds (generous timeouts);
-no assertion depends on how fast the machine is.
+A Foxglove WebSocket client (python `websockets`) on loopback offers one subprotocol
+(`foxglove.websocket.v1` unless a test says otherwise: what Lichtblick and
+@foxglove/ws-protocol's FoxgloveClient offer), reads the serverInfo and advertise
+messages, subscribes to channels, collects the binary message-data frames (opcode 1:
+subscription id uint32 LE, log time uint64 LE, payload) and records how the connection
+closed (code, and whether a close frame came). Payloads are decoded with the rosbags
+Jazzy typestore. The servers are `LiveView` in this process, `gripper-sim live` and a
+real sim_node with `foxglove_port`. Every wait ends as soon as its condition holds
+(generous timeouts); no assertion depends on how fast the machine is.
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from gripper_sim.errors import InputError
-from gripper_sim.live.server import SUBPROTOCOL, LiveView, message_definition
+from gripper_sim.live import wire
+from gripper_sim.live.server import LiveView, message_definition
 from gripper_sim.model.engine import Engine, simulate
 from gripper_sim.model.params import GraspInputs
 from gripper_sim.protocol import ticks as live
@@ -40,15 +43,21 @@ TIMEOUT = 120.0
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 CLI = "import sys; from gripper_sim.cli import main; sys.exit(main())"
 REQUIRED = ["/joint_states", "/tf", "/hand/markers", "/contact/markers", "/object/pose"]
+V1, SDK_V1 = "foxglove.websocket.v1", "foxglove.sdk.v1"
 
 
 class FoxgloveClient:
     """A Foxglove WebSocket client in a thread of its own: subscribes to `topics` (all
     advertised channels if None) as they are advertised and keeps every message."""
 
-    def __init__(self, url: str, topics: list[str] | None = None) -> None:
+    def __init__(self, url: str, topics: list[str] | None = None, subprotocol: str = V1) -> None:
         self.url = url
         self.topics = topics
+        self.subprotocol = subprotocol
+        self.accepted: str | None = None  # the subprotocol the server chose
+        self.close_code: int | None = None  # as the client saw it (1006: no close frame)
+        self.close_frame_received = False
+        self.statuses: list[dict[str, Any]] = []
         self.server_info: dict[str, Any] = {}
         self.channels: dict[str, dict[str, Any]] = {}  # topic -> advertised channel
         self.messages: dict[str, list[tuple[int, bytes]]] = {}
@@ -74,39 +83,50 @@ class FoxgloveClient:
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         async with websockets.connect(
-            self.url, subprotocols=[SUBPROTOCOL], max_size=None, close_timeout=0.5
+            self.url, subprotocols=[self.subprotocol], max_size=None, close_timeout=5.0
         ) as ws:
-            by_sub: dict[int, str] = {}
-            stopper = asyncio.ensure_future(self._stop.wait())
-            while not self._stop.is_set():
-                recv = asyncio.ensure_future(ws.recv())
-                done, _ = await asyncio.wait({recv, stopper}, return_when=asyncio.FIRST_COMPLETED)
-                if recv not in done:
-                    recv.cancel()
-                    break
-                try:
-                    frame = recv.result()
-                except websockets.ConnectionClosed:
-                    break
-                if isinstance(frame, bytes):
-                    if frame[0] == 1:
-                        sub, log_time = struct.unpack_from("<IQ", frame, 1)
-                        with self._lock:
-                            self.messages.setdefault(by_sub[sub], []).append((log_time, frame[13:]))
-                    continue
-                msg = json.loads(frame)
-                if msg["op"] == "serverInfo":
-                    self.server_info = msg
-                elif msg["op"] == "advertise":
-                    subs = []
-                    for channel in msg["channels"]:
-                        self.channels[channel["topic"]] = channel
-                        if self.topics is None or channel["topic"] in self.topics:
-                            sub_id = len(by_sub) + 1
-                            by_sub[sub_id] = channel["topic"]
-                            subs.append({"id": sub_id, "channelId": channel["id"]})
-                    if subs:
-                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+            self.accepted = ws.subprotocol
+            await self._read(ws)
+        self.close_code = ws.close_code
+        self.close_frame_received = ws.protocol.close_rcvd is not None
+
+    async def _read(self, ws: Any) -> None:
+        import websockets
+
+        assert self._stop is not None
+        by_sub: dict[int, str] = {}
+        stopper = asyncio.ensure_future(self._stop.wait())
+        while not self._stop.is_set():
+            recv = asyncio.ensure_future(ws.recv())
+            done, _ = await asyncio.wait({recv, stopper}, return_when=asyncio.FIRST_COMPLETED)
+            if recv not in done:
+                recv.cancel()
+                break
+            try:
+                frame = recv.result()
+            except websockets.ConnectionClosed:
+                break
+            if isinstance(frame, bytes):
+                if frame[0] == 1:
+                    sub, log_time = struct.unpack_from("<IQ", frame, 1)
+                    with self._lock:
+                        self.messages.setdefault(by_sub[sub], []).append((log_time, frame[13:]))
+                continue
+            msg = json.loads(frame)
+            if msg["op"] == "serverInfo":
+                self.server_info = msg
+            elif msg["op"] == "status":
+                self.statuses.append(msg)
+            elif msg["op"] == "advertise":
+                subs = []
+                for channel in msg["channels"]:
+                    self.channels[channel["topic"]] = channel
+                    if self.topics is None or channel["topic"] in self.topics:
+                        sub_id = len(by_sub) + 1
+                        by_sub[sub_id] = channel["topic"]
+                        subs.append({"id": sub_id, "channelId": channel["id"]})
+                if subs:
+                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
     def got(self, topic: str) -> list[tuple[int, bytes]]:
         with self._lock:
@@ -198,34 +218,153 @@ def check_joint_states(
 
 
 # ---------------------------------------------------------------------- LiveView itself
-def test_channels_messages_and_latching(clients: list[FoxgloveClient]) -> None:
-    """Channels carry cdr/ros2msg; a message logged while subscribed arrives unchanged
-    with its log time; a late subscriber gets the latched topic's last message, not the
-    other topics' old ones."""
+def suffix_of(got: list[tuple[int, bytes]], sent: list[tuple[int, bytes]]) -> bool:
+    """`got` is what a client that subscribed at some point must get of `sent`: the
+    channel's last message at subscription, then everything after it (no gap, no repeat)."""
+    return bool(got) and got == sent[len(sent) - len(got) :]
+
+
+def tick_batch(inputs: GraspInputs, engine: Engine, k: int) -> list[live.LiveMessage]:
+    return live.tick_messages(
+        engine, inputs, (0, k * 1_000_000), bodies=range(5), markers_text=f"tick {k}"
+    )
+
+
+@pytest.mark.parametrize("subprotocol", [V1, SDK_V1])
+def test_each_subprotocol_is_served(subprotocol: str, clients: list[FoxgloveClient]) -> None:
+    """A client offering only `subprotocol` gets it: serverInfo, every channel advertised
+    (cdr, ros2msg) and every message from its subscription on, bytes and log times
+    unchanged; when it closes, the server answers with a close frame (1000)."""
     inputs = GraspInputs()
-    t = (0, 5_000_000)
-    with LiveView("127.0.0.1", 0, latched=["/hand/markers"]) as view:
-        assert view.port > 0 and view.url == f"ws://127.0.0.1:{view.port}"
-        old_markers = live.trial_messages(inputs, (0, 1))[0][2]
-        markers = live.trial_messages(inputs, t)[0][2]
-        view.log("/hand/markers", live.MARKER_ARRAY, old_markers, 1)
-        view.log("/hand/markers", live.MARKER_ARRAY, markers, 5_000_000)
-        js = live.tick_messages(Engine(inputs), inputs, t)
-        view.log("/joint_states", live.JOINT_STATE, js[0][2], 5_000_000)  # before anyone
+    engine = Engine(inputs)
+    sent: dict[str, list[tuple[int, bytes]]] = {}
+    with LiveView("127.0.0.1", 0) as view:
+        first = tick_batch(inputs, engine, 1)[0]
+        assert first[0] == "/joint_states"
+        view.log(*first, 1_000_000)  # before any client: handed over on subscribing
+        sent["/joint_states"] = [(1_000_000, first[2])]
+        client = FoxgloveClient(view.url, subprotocol=subprotocol)
+        clients.append(client)
+        client.wait_until(lambda: view.subscribed, "the subscription")
+        for k in range(2, 60):
+            for topic, typename, data in tick_batch(inputs, engine, k):
+                view.log(topic, typename, data, k * 1_000_000)
+                sent.setdefault(topic, []).append((k * 1_000_000, data))
+        client.wait_until(
+            lambda: all(client.got(t)[-1:] == s[-1:] for t, s in sent.items()),
+            "the last message of every channel",
+        )
+        assert client.accepted == subprotocol
+        assert client.server_info["op"] == "serverInfo"
+        assert client.server_info["name"] == "gripper_sim"
+        assert set(client.channels) == set(sent)
+        assert client.got("/joint_states") == sent["/joint_states"]  # all of them
+        for topic, messages in sent.items():
+            assert suffix_of(client.got(topic), messages), topic
+        check_channels(client, list(sent))
+        assert client.statuses == [] and view.dropped == 0
+        client.close()
+        assert client.error is None, client.error
+        assert (client.close_code, client.close_frame_received) == (1000, True)
+
+
+def test_server_close_sends_a_close_frame(clients: list[FoxgloveClient]) -> None:
+    """close() ends every connection with a close frame (1001, going away)."""
+    view = LiveView("127.0.0.1", 0)
+    try:
         client = FoxgloveClient(view.url)
         clients.append(client)
-        client.wait_until(lambda: bool(client.got("/hand/markers")), "the latched markers")
-        assert client.server_info["op"] == "serverInfo"
-        assert client.got("/hand/markers") == [(5_000_000, markers)]
-        client.wait_until(lambda: view.watched, "the subscriptions")
-        view.log("/joint_states", live.JOINT_STATE, js[0][2], 6_000_000)
-        client.wait_until(lambda: bool(client.got("/joint_states")), "a joint state")
-        assert client.got("/joint_states") == [(6_000_000, js[0][2])]  # the old one: never
-        decoded = client.decoded("/hand/markers")[0]
+        client.wait_until(lambda: bool(client.server_info), "serverInfo")
+    finally:
+        view.close()
+    client.wait_until(client.closed.is_set, "the connection to end")
+    assert client.error is None, client.error
+    assert (client.close_code, client.close_frame_received) == (1001, True)
+
+
+@pytest.mark.parametrize("offered", [["foxglove.websocket.v2"], []])
+def test_other_subprotocols_are_refused(offered: list[str]) -> None:
+    import websockets
+
+    async def connect(url: str) -> None:
+        async with websockets.connect(url, subprotocols=offered or None):
+            pass
+
+    with LiveView("127.0.0.1", 0) as view, pytest.raises(websockets.InvalidStatus) as exc:
+        asyncio.run(connect(view.url))
+    assert exc.value.response.status_code == 400
+
+
+def test_late_subscriber_gets_the_latched_message_alone(clients: list[FoxgloveClient]) -> None:
+    """A latched topic's last message goes to the client that subscribes, at once and at
+    the newest log time; the clients there already do not get it again; an unlatched
+    channel's last message keeps its own log time."""
+    inputs = GraspInputs()
+    engine = Engine(inputs)
+    old = live.trial_messages(inputs, (0, 1))[-1]
+    markers = live.trial_messages(inputs, (0, 5_000_000))[-1]
+    newer = live.trial_messages(inputs, (0, 7_000_000))[-1]
+    assert old[0] == markers[0] == "/hand/markers"
+    with LiveView("127.0.0.1", 0, latched=["/hand/markers"]) as view:
+        view.log(*old, 1)
+        view.log(*markers, 5_000_000)
+        first = FoxgloveClient(view.url, ["/hand/markers"])
+        clients.append(first)
+        first.wait_until(lambda: bool(first.got("/hand/markers")), "the latched markers")
+        assert first.got("/hand/markers") == [(5_000_000, markers[2])]
+        joints = tick_batch(inputs, engine, 6)[0]
+        view.log(*joints, 6_000_000)
+        second = FoxgloveClient(view.url)
+        clients.append(second)
+        second.wait_until(
+            lambda: bool(second.got("/hand/markers")) and bool(second.got("/joint_states")),
+            "the last messages for the second client",
+        )
+        assert second.got("/hand/markers") == [(6_000_000, markers[2])]  # newest log time
+        assert second.got("/joint_states") == [(6_000_000, joints[2])]
+        view.log(*newer, 7_000_000)
+        first.wait_until(lambda: len(first.got("/hand/markers")) == 2, "the newer markers")
+        assert first.got("/hand/markers") == [(5_000_000, markers[2]), (7_000_000, newer[2])]
+        decoded = first.decoded("/hand/markers")[0]
         frames = {mk.header.frame_id for mk in decoded.markers}
         assert frames == {"palm", "link_A", "link_B", "link_C", "link_D", "object"}
         assert all(mk.frame_locked == (mk.header.frame_id != "palm") for mk in decoded.markers)
-        check_channels(client, ["/hand/markers", "/joint_states"])
+
+
+def test_a_full_queue_drops_the_oldest_unlatched_message() -> None:
+    """A client's queue holds BACKLOG entries; beyond it the oldest that is not a frame
+    of its own (serverInfo, advertise) nor a hand-over is dropped, and counted."""
+    from gripper_sim.live import server
+
+    loop = asyncio.new_event_loop()
+    try:
+        client = server._Client(None, loop)  # type: ignore[arg-type]
+        client.put((server._FRAME, 0, b"info", True))
+        client.put((1, 0, b"latched", True))
+        for k in range(server.BACKLOG + 3):
+            client.put((2, k, b"x", False))
+        assert client.dropped == 5  # 2 kept entries + BACKLOG + 3 puts, BACKLOG kept
+        entries = list(client.queue)
+        assert len(entries) == server.BACKLOG
+        assert entries[:2] == [(server._FRAME, 0, b"info", True), (1, 0, b"latched", True)]
+        assert [e[1] for e in entries[2:]] == list(range(5, server.BACKLOG + 3))
+    finally:
+        loop.close()
+
+
+def test_wire_requests() -> None:
+    sub = wire.parse_request('{"op": "subscribe", "subscriptions": [{"id": 3, "channelId": 7}]}')
+    assert sub == wire.Subscribe(((3, 7),))
+    assert wire.parse_request('{"op": "unsubscribe", "subscriptionIds": [3]}') == (
+        wire.Unsubscribe((3,))
+    )
+    assert wire.parse_request('{"op": "getParameters", "parameterNames": []}') is None
+    for bad in ("[", "{}", '{"op": "subscribe"}', '{"op": "subscribe", "subscriptions": [{}]}'):
+        with pytest.raises(wire.RequestError):
+            wire.parse_request(bad)
+    for n in (0, 125, 126, 65535, 65536):
+        frame = wire.frame(bytes(n))
+        assert frame[0] == 0x82 and len(frame) == n + (2 if n < 126 else 4 if n < 65536 else 10)
 
 
 def test_bad_port_host_and_type() -> None:
