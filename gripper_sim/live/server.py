@@ -44,6 +44,7 @@ from typing import Any
 from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.exceptions import ConnectionClosed
 from websockets.protocol import State
+from websockets.typing import Subprotocol
 
 from ..bags.writer import definition
 from ..errors import InputError
@@ -259,7 +260,7 @@ class LiveView:
             self._serve_client,
             self.host,
             port,
-            subprotocols=list(wire.SUBPROTOCOLS),  # type: ignore[arg-type]
+            subprotocols=[Subprotocol(name) for name in wire.SUBPROTOCOLS],
             compression=None,  # wire.frame writes plain frames
             close_timeout=CLOSE_TIMEOUT_S,
             max_size=2**20,

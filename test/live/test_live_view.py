@@ -392,9 +392,10 @@ def test_bad_port_host_and_type() -> None:
 # ---------------------------------------------------------------------- the CLI
 def test_cli_live_serves_a_trial(clients: list[FoxgloveClient]) -> None:
     """`gripper-sim live` waits for a client, serves the grasp and prints its outcome,
-    which is simulate()'s; every served joint state is simulate()'s row of its tick."""
+    which is simulate()'s; every served joint state is simulate()'s row of its tick;
+    every advertised channel carries data; Ctrl-C closes with a close frame (1001)."""
     argv = [sys.executable, "-c", CLI, "live", "--x", "0.05", "--y", "0.08"]
-    argv += ["--port", "0", "--json", "--hold", "0", "--real-time-factor", "4"]
+    argv += ["--port", "0", "--json", "--real-time-factor", "4"]
     proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.PIPE, text=True)
     try:
         assert proc.stdout is not None
@@ -403,7 +404,12 @@ def test_cli_live_serves_a_trial(clients: list[FoxgloveClient]) -> None:
         client = FoxgloveClient(first["url"])
         clients.append(client)
         result = json.loads(proc.stdout.readline())  # after the trial
-        assert proc.wait(timeout=TIMEOUT) == 0
+        client.wait_until(
+            lambda: all(client.got(topic) for topic in client.channels),
+            "data on every advertised channel",
+        )
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=TIMEOUT) == 130
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -422,6 +428,80 @@ def test_cli_live_serves_a_trial(clients: list[FoxgloveClient]) -> None:
     assert [int(m.data) for m in client.decoded("/trial_id")] == [1]
     poses = client.decoded("/object/pose")
     assert all(p.header.frame_id == "palm" for p in poses) and poses
+    silent = [topic for topic in client.channels if not client.got(topic)]
+    assert silent == [], f"advertised but never carried data: {silent}"
+    assert not {"/grasp/phase", "/grasp/outcome", "/trial/status"} & set(client.channels)
+    assert (client.close_code, client.close_frame_received) == (1001, True)
+
+
+def check_late_scene(client: FoxgloveClient, inputs: GraspInputs, q: Any, pose: Any) -> None:
+    """The /tf a late client got is the frame tree at joint angles `q` and object pose
+    `pose` (unless they are None), and every marker it got (/hand/markers,
+    /contact/markers) has a frame that resolves through that /tf to palm (frame-locked,
+    or palm itself)."""
+    from foxglove_checks import FrameTree
+
+    from gripper_sim.protocol import scene
+
+    tf = client.decoded("/tf")
+    tree = FrameTree(tf)
+    latest = max(ns_of(tr.header.stamp) for msg in tf for tr in msg.transforms)
+    expected = []
+    if q is not None and pose is not None:
+        expected = [*scene.link_transforms(inputs.P, inputs.L_L, q), scene.object_transform(pose)]
+    for child, parent, x, y, yaw in expected:
+        tr = tree.at(child, latest)
+        assert tr is not None and tr.parent == parent, child
+        assert (tr.x, tr.y) == pytest.approx((x, y), abs=1e-12), child
+        assert 2.0 * np.arctan2(tr.qz, tr.qw) == pytest.approx(
+            np.arctan2(np.sin(yaw), np.cos(yaw)), abs=1e-9
+        ), child
+    placed = 0
+    for topic in ("/hand/markers", "/contact/markers"):
+        for marker in client.decoded(topic)[-1].markers:
+            frame = marker.header.frame_id
+            assert frame == "palm" or marker.frame_locked, (topic, marker.ns)
+            assert tree.chain(frame, latest) is not None, (topic, marker.ns, frame)
+            placed += 1
+    assert placed == len(scene.hand_marker_specs()) + 6, placed
+
+
+def test_cli_late_joiner_gets_the_last_state(clients: list[FoxgloveClient]) -> None:
+    """A client that connects after the trial gets /trial_id, the frame tree of the
+    final state (/tf), /hand/markers, the final /contact/markers and /joint_limits, and
+    can place every marker; Ctrl-C then closes it with a close frame (1001)."""
+    argv = [sys.executable, "-c", CLI, "live", "--x", "0.05", "--y", "0.08", "--no-wait"]
+    argv += ["--port", "0", "--json", "--real-time-factor", "8"]
+    proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        first = json.loads(proc.stdout.readline())
+        result = json.loads(proc.stdout.readline())  # the trial is over
+        client = FoxgloveClient(first["url"])
+        clients.append(client)
+        scene_topics = ["/trial_id", "/tf", "/hand/markers", "/contact/markers", "/joint_limits"]
+        client.wait_until(
+            lambda: all(client.got(topic) for topic in scene_topics), "the latched scene"
+        )
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=TIMEOUT) == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    client.wait_until(client.closed.is_set, "the server to close")
+    assert (client.close_code, client.close_frame_received) == (1001, True)
+    inputs = GraspInputs(x_i=0.05, y_i=0.08)
+    trial = simulate(inputs)
+    assert result["final"] == trial.final
+    assert [int(m.data) for m in client.decoded("/trial_id")] == [1]
+    final = trial.final
+    check_late_scene(client, inputs, trial.q[-1], (final["x"], final["y"], final["theta"]))
+    end_ns = 1_000_000 * (1 + trial.steps)
+    for topic in scene_topics:  # each one message: the last, handed over at the newest time
+        assert [t for t, _ in client.got(topic)] == [end_ns], topic
+    (limits,) = client.decoded("/joint_limits")
+    assert list(limits.effort) == list(inputs.torque_limits)
 
 
 @pytest.mark.parametrize(
@@ -459,7 +539,9 @@ def test_cli_port_in_use() -> None:
 def test_sim_node_serves_a_lockstep_grasp(tmp_path: Path, clients: list[FoxgloveClient]) -> None:
     """sim_node with foxglove_port (lockstep, with grasp_controller): the grasp still
     equals simulate() (outcome and every served joint state); /tf and the scene are
-    served; a client that connects after the grasp still gets the latched topics."""
+    served; every advertised channel carries data (/joint_commands too); a client that
+    connects after the grasp gets the latched topics and the scene, and can place every
+    marker."""
     from ros_helpers.graph import NodeProcs, Probe, domain
 
     from gripper_sim.ros.client import GraspClient
@@ -507,13 +589,23 @@ def test_sim_node_serves_a_lockstep_grasp(tmp_path: Path, clients: list[Foxglove
         outcome = client.decoded("/grasp/outcome")[-1]
         assert outcome.message == trial.outcome
 
-        late = FoxgloveClient(f"ws://127.0.0.1:{port}", ["/hand/markers", "/trial/status"])
+        silent = [topic for topic in client.channels if not client.got(topic)]
+        assert silent == [], f"advertised but never carried data: {silent}"
+        assert client.got("/joint_commands"), "the controller's commands are served"
+
+        latched = ["/trial_id", "/trial/status", "/grasp/phase", "/grasp/outcome"]
+        scene_topics = ["/tf", "/hand/markers", "/contact/markers", "/joint_limits"]
+        late = FoxgloveClient(f"ws://127.0.0.1:{port}", latched + scene_topics)
         clients.append(late)
         late.wait_until(
-            lambda: bool(late.got("/hand/markers")) and bool(late.got("/trial/status")),
-            "the latched topics for a late client",
+            lambda: all(late.got(topic) for topic in latched + scene_topics),
+            "the latched topics and the scene for a late client",
         )
-        assert late.got("/hand/markers")[-1][1] == client.got("/hand/markers")[-1][1]
+        assert late.got("/hand/markers")[0][1] == client.got("/hand/markers")[-1][1]
+        assert late.decoded("/grasp/outcome")[0].message == trial.outcome
+        early_tf = {data for _, data in client.got("/tf")}
+        assert late.got("/tf")[0][1] in early_tf  # a state the sim served, not a made-up one
+        check_late_scene(late, GraspInputs(x_i=0.0, y_i=0.12), None, None)
         assert procs.stop(sim, signal.SIGINT) == 0, procs.output(sim)
     finally:
         procs.close()
