@@ -123,7 +123,7 @@ def main() -> None:
     try:
         build = statistics.median(replay(engines, inputs, None) for _ in range(args.repeat))
         idle = statistics.median(replay(engines, inputs, view) for _ in range(args.repeat))
-        channels = len(view._channels)  # every channel of the replay exists now
+        channels = view.channels  # every channel of the replay exists now
         client = subprocess.Popen(
             [sys.executable, "-c", CLIENT, view.url, str(channels), args.subprotocol],
             stdout=subprocess.PIPE,
@@ -134,9 +134,11 @@ def main() -> None:
         while not view.subscribed:
             time.sleep(0.01)
         ticks = TickLog() if args.paced else None
+        cpu0 = time.process_time()
         watched = statistics.median(
             replay(engines, inputs, view, ticks) for _ in range(args.repeat)
         )
+        cpu = (time.process_time() - cpu0) / (len(engines) * args.repeat)
         received = int(client.stdout.readline())
         client.wait(timeout=30)
         dropped = view.dropped
@@ -147,6 +149,7 @@ def main() -> None:
     print(f"  build (tick_messages)          {build * 1e6:7.1f} us")
     print(f"  build + log, no client         {idle * 1e6:7.1f} us")
     print(f"  build + log, one client        {watched * 1e6:7.1f} us")
+    print(f"  CPU of this process per tick, one client (all threads) {cpu * 1e6:7.1f} us")
     per_tick = received / (n * args.repeat)
     print(f"  client ({args.subprotocol}) received {received} messages ({per_tick:.1f} per tick)")
     print(f"  dropped by the server for the client: {dropped}")

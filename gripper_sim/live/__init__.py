@@ -1,2 +1,2 @@
-"""The live view: a Foxglove WebSocket server (`server`) and the deadline pacing of a
-real-time loop (`pacing`). No rclpy."""
+"""The live view: a Foxglove WebSocket server (`server`, speaking the protocol of
+`wire`) and the deadline pacing of a real-time loop (`pacing`). No rclpy."""

@@ -298,23 +298,27 @@ def test_other_subprotocols_are_refused(offered: list[str]) -> None:
 def test_late_subscriber_gets_the_latched_message_alone(clients: list[FoxgloveClient]) -> None:
     """A latched topic's last message goes to the client that subscribes, at once and at
     the newest log time; the clients there already do not get it again; an unlatched
-    channel's last message keeps its own log time."""
+    channel's last message keeps its own log time. (The server runs in its own process,
+    fed in order: a client sees each channel's messages from some point on, no gap, no
+    repeat; the waits make the point deterministic.)"""
     inputs = GraspInputs()
     engine = Engine(inputs)
     old = live.trial_messages(inputs, (0, 1))[-1]
     markers = live.trial_messages(inputs, (0, 5_000_000))[-1]
     newer = live.trial_messages(inputs, (0, 7_000_000))[-1]
     assert old[0] == markers[0] == "/hand/markers"
+    sent = [(1, old[2]), (5_000_000, markers[2])]
     with LiveView("127.0.0.1", 0, latched=["/hand/markers"]) as view:
         view.log(*old, 1)
         view.log(*markers, 5_000_000)
-        first = FoxgloveClient(view.url, ["/hand/markers"])
+        first = FoxgloveClient(view.url, ["/hand/markers", "/joint_states"])
         clients.append(first)
-        first.wait_until(lambda: bool(first.got("/hand/markers")), "the latched markers")
-        assert first.got("/hand/markers") == [(5_000_000, markers[2])]
+        first.wait_until(lambda: first.got("/hand/markers")[-1:] == sent[-1:], "the markers")
+        assert suffix_of(first.got("/hand/markers"), sent)
         joints = tick_batch(inputs, engine, 6)[0]
         view.log(*joints, 6_000_000)
-        second = FoxgloveClient(view.url)
+        first.wait_until(lambda: bool(first.got("/joint_states")), "the joint state")
+        second = FoxgloveClient(view.url)  # the server has taken the joint state now
         clients.append(second)
         second.wait_until(
             lambda: bool(second.got("/hand/markers")) and bool(second.got("/joint_states")),
@@ -323,9 +327,13 @@ def test_late_subscriber_gets_the_latched_message_alone(clients: list[FoxgloveCl
         assert second.got("/hand/markers") == [(6_000_000, markers[2])]  # newest log time
         assert second.got("/joint_states") == [(6_000_000, joints[2])]
         view.log(*newer, 7_000_000)
-        first.wait_until(lambda: len(first.got("/hand/markers")) == 2, "the newer markers")
-        assert first.got("/hand/markers") == [(5_000_000, markers[2]), (7_000_000, newer[2])]
-        decoded = first.decoded("/hand/markers")[0]
+        first.wait_until(
+            lambda: first.got("/hand/markers")[-1:] == [(7_000_000, newer[2])], "the newer"
+        )
+        assert suffix_of(first.got("/hand/markers"), [*sent, (7_000_000, newer[2])])
+        second.wait_until(lambda: len(second.got("/hand/markers")) == 2, "the newer markers")
+        assert second.got("/hand/markers")[1] == (7_000_000, newer[2])
+        decoded = first.decoded("/hand/markers")[-1]
         frames = {mk.header.frame_id for mk in decoded.markers}
         assert frames == {"palm", "link_A", "link_B", "link_C", "link_D", "object"}
         assert all(mk.frame_locked == (mk.header.frame_id != "palm") for mk in decoded.markers)
@@ -334,7 +342,7 @@ def test_late_subscriber_gets_the_latched_message_alone(clients: list[FoxgloveCl
 def test_a_full_queue_drops_the_oldest_unlatched_message() -> None:
     """A client's queue holds BACKLOG entries; beyond it the oldest that is not a frame
     of its own (serverInfo, advertise) nor a hand-over is dropped, and counted."""
-    from gripper_sim.live import server
+    from gripper_sim.live import hub as server
 
     loop = asyncio.new_event_loop()
     try:
@@ -404,6 +412,11 @@ def test_cli_live_serves_a_trial(clients: list[FoxgloveClient]) -> None:
         client = FoxgloveClient(first["url"])
         clients.append(client)
         result = json.loads(proc.stdout.readline())  # after the trial
+        end_ns = 1_000_000 * (1 + result["steps"])
+        client.wait_until(  # the CLI's last message: every channel is advertised by now
+            lambda: [t for t, _ in client.got("/contact/markers")[-1:]] == [end_ns],
+            "the final /contact/markers",
+        )
         client.wait_until(
             lambda: all(client.got(topic) for topic in client.channels),
             "data on every advertised channel",
@@ -555,13 +568,13 @@ def test_sim_node_serves_a_lockstep_grasp(tmp_path: Path, clients: list[Foxglove
         probe.spin_until(
             lambda: (
                 probe.node.count_publishers("/grasp/outcome") > 0
+                and probe.node.count_publishers("/joint_states") > 0
                 and probe.node.count_subscribers("/joint_states") > 0
+                and f"live view: ws://127.0.0.1:{port}" in procs.output(sim)
             ),
             TIMEOUT,
-            "sim_node and grasp_controller",
+            "sim_node (with its live view) and grasp_controller",
         )
-        probe.spin_for(1.0)
-        assert f"live view: ws://127.0.0.1:{port}" in procs.output(sim)
         client = FoxgloveClient(f"ws://127.0.0.1:{port}")
         clients.append(client)
         client.wait_until(lambda: all(t in client.channels for t in REQUIRED), "the channels")
