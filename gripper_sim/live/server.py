@@ -188,15 +188,18 @@ class LiveView:
                     self._dropped += 1
                     self._dropped_total += 1
                     break
-        if self._dropped and len(queue) < PIPE_BACKLOG:
-            report, self._dropped = self._dropped, 0
-            queue.append((hp.RECORD.pack(0, hp.DROPPED, 0, report), True))
         queue.append((record, keep))
 
     def _flush(self) -> None:
-        """Write queued records while the pipe takes them (lock held)."""
+        """Write queued records while the pipe takes them; once the queue is empty, the
+        count of records dropped meanwhile follows as a DROPPED record (lock held)."""
         queue = self._queue
-        while queue:
+        while True:
+            if not queue:
+                if not self._dropped:
+                    return
+                report, self._dropped = self._dropped, 0
+                queue.append((hp.RECORD.pack(0, hp.DROPPED, 0, report), True))
             record = queue[0][0]
             try:
                 n = os.write(self._fd, memoryview(record)[self._offset :])

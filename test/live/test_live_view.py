@@ -16,6 +16,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import os
 import signal
 import socket
 import struct
@@ -358,6 +359,48 @@ def test_a_full_queue_drops_the_oldest_unlatched_message() -> None:
         assert [e[1] for e in entries[2:]] == list(range(5, server.BACKLOG + 3))
     finally:
         loop.close()
+
+
+def test_a_starved_server_loses_only_what_it_reports(clients: list[FoxgloveClient]) -> None:
+    """The server process stopped (SIGSTOP) while the simulator logs on: the pipe fills,
+    records queue in the simulator's process, the oldest unlatched ones are dropped;
+    after SIGCONT the client gets the latched message logged last, and the messages it
+    received plus the drops reported to it in status warnings are exactly those sent."""
+    import re
+
+    from gripper_sim.live import server
+
+    inputs = GraspInputs()
+    joints = tick_batch(inputs, Engine(inputs), 1)[0]
+    markers = live.trial_messages(inputs, (0, 1))[-1]
+    with LiveView("127.0.0.1", 0, latched=["/hand/markers"]) as view:
+        view.log(*joints, 0)
+        view.log(*markers, 0)
+        client = FoxgloveClient(view.url)
+        clients.append(client)
+        client.wait_until(lambda: bool(client.got("/hand/markers")), "the markers")
+        client.wait_until(lambda: bool(client.got("/joint_states")), "a joint state")
+        os.kill(view._proc.pid, signal.SIGSTOP)
+        try:
+            sent = 1 + 3 * server.PIPE_BACKLOG  # far more than the pipe and the queue hold
+            for k in range(1, sent):
+                view.log(*joints, k)
+            view.log(*markers, sent)  # latched: never dropped
+            assert view.dropped > 0
+        finally:
+            os.kill(view._proc.pid, signal.SIGCONT)
+        client.wait_until(
+            lambda: client.got("/hand/markers")[-1:] == [(sent, markers[2])], "the last markers"
+        )
+
+        def reported() -> int:
+            return sum(int(re.match(r"\d+", st["message"])[0]) for st in client.statuses)  # type: ignore[index]
+
+        client.wait_until(lambda: len(client.got("/joint_states")) + reported() == sent, "all")
+        stamps = [t for t, _ in client.got("/joint_states")]
+        assert stamps == sorted(set(stamps)) and stamps[-1] == sent - 1
+        assert all(st["level"] == wire.STATUS_WARNING for st in client.statuses)
+        client.wait_until(lambda: reported() == view.dropped, "the drop counts to agree")
 
 
 def test_wire_requests() -> None:
