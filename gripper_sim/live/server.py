@@ -51,6 +51,8 @@ __all__ = [
 PIPE_BYTES = 1 << 20
 #: Records queued in the simulator's process at most while the pipe is full.
 PIPE_BACKLOG = 8192
+#: The flusher re-checks for a close this often while the pipe stays full (s).
+_RECHECK_S = 0.5
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])
 
 
@@ -226,11 +228,12 @@ class LiveView:
                 pending = bool(self._queue)
             if pending:
                 with contextlib.suppress(OSError, ValueError):
-                    select.select([], [self._fd], [])
+                    # wakes when the pipe has room; the bound only lets it see a close
+                    select.select([], [self._fd], [], _RECHECK_S)
                 with self._lock:
                     if self._closed:
                         return
-                    self._flush()
+                    self._flush()  # sets the wake-up again if the pipe is still full
 
     def _read_events(self) -> None:
         for line in self._events:
