@@ -1,103 +1,59 @@
-"""A Foxglove WebSocket server (foxglove-sdk) that serves ROS 2 CDR messages live.
+"""The live view as the simulator sees it: a Foxglove WebSocket server in its own process.
 
-`LiveView(host, port)` starts the server on a loopback address (port 0: any free port;
-`port` is the one bound) in a foxglove `Context` of its own, so several live views in one
-process never share channels. `log(topic, typename, data, log_time_ns)` sends the CDR
-bytes of one message; each (topic, typename) gets a channel on first use (message
-encoding `cdr`, schema encoding `ros2msg`, schema = the full message definition with its
-dependencies as rosbags writes it into bags), so Foxglove decodes them like a bag.
+`LiveView(host, port)` starts `hub_process` (a `hub.Hub`: Foxglove's protocol v1 under
+both subprotocol names, close frames, late subscribers handed each channel's last
+message; see there) and feeds it through a pipe. `log(topic, typename, data,
+log_time_ns)` appends one record to the pipe: a non-blocking write, so the simulator
+never waits for the server, and the server's work (framing, sockets, its Python
+interpreter) never holds the simulator's GIL. When the pipe is full (the server process
+starved for about a second: the pipe holds PIPE_BYTES) records queue here, at most
+PIPE_BACKLOG of them, written by a flusher thread as soon as the pipe has room; beyond
+that the oldest record that is not latched is dropped, counted (`dropped`) and reported
+to every client in a `status` warning. `close()` hands over what is queued, closes the
+pipe and waits for the server process to close every connection with a close frame.
 
-Latching: for the topics named in `latched` the last message is kept and sent again,
-from a worker thread, whenever a client subscribes to that channel (foxglove's
-`on_subscribe`), so a client that connects late still gets the hand markers, the trial
-status and the phases. The server cannot address one client, so the subscribers already
-there receive it once more (the same content, stamped with the newest log time seen so
-that no client's clock goes back).
-
-Only loopback addresses are accepted: the server has no authentication (view it from
-another machine through an SSH tunnel). Nothing here imports rclpy.
+`watched` is always True: the live view keeps every channel's last message (the
+current frame tree among them) for clients that join later, so it takes every message.
+Only loopback addresses are accepted. Nothing here imports rclpy.
 """
 
 from __future__ import annotations
 
-import ipaddress
-import queue
+import contextlib
+import fcntl
+import json
+import os
+import select
+import subprocess
+import sys
 import threading
-import time
+from collections import deque
 from collections.abc import Iterable
-from functools import lru_cache
-from typing import Any
+from pathlib import Path
+from typing import IO, Any
 
-import foxglove
-from foxglove import Channel, Context, Schema
-from foxglove.websocket import ChannelView, Client, ServerListener, WebSocketServer
+from ..errors import GripperSimError, InputError
+from ..protocol.ticks import LIVE_LATCHED
+from . import hub_process as hp
+from .hub import check_host, check_port, message_definition
 
-from ..bags.writer import definition
-from ..errors import InputError
-from ..protocol.ticks import LATCHED_TOPICS, TICK_TOPICS, TYPES
+__all__ = [
+    "LiveView",
+    "open_live_view",
+    "message_definition",
+    "check_host",
+    "check_port",
+    "PIPE_BYTES",
+    "PIPE_BACKLOG",
+]
 
-__all__ = ["LiveView", "open_live_view", "message_definition", "check_host", "check_port"]
-
-MESSAGE_ENCODING = "cdr"
-SCHEMA_ENCODING = "ros2msg"
-#: WebSocket subprotocol the server speaks (foxglove.websocket.v1 is refused).
-SUBPROTOCOL = "foxglove.sdk.v1"
-#: A latched message is re-sent this long after the subscription (see _resend_loop).
-RESEND_DELAY_S = 0.05
-_LOOPBACK_NAMES = ("localhost",)
-
-
-@lru_cache(maxsize=64)
-def message_definition(typename: str) -> str:
-    """Full ros2msg definition of `typename` (e.g. sensor_msgs/msg/JointState) with its
-    dependencies, as rosbags generates it for bags (InputError if the type is unknown)."""
-    try:
-        return definition(typename)[0]
-    except Exception as exc:  # rosbags raises its own TypesysError (and KeyError)
-        raise InputError(
-            "typename", typename, f"is not a ROS 2 Jazzy message type ({exc})"
-        ) from None
-
-
-def check_host(host: str) -> str:
-    """`host` if it is a loopback address (127.0.0.0/8, ::1) or `localhost`; else
-    InputError: the server has no authentication, so it never listens on a network."""
-    if host in _LOOPBACK_NAMES:
-        return host
-    try:
-        address = ipaddress.ip_address(host)
-    except ValueError:
-        raise InputError(
-            "host", host, "must be a loopback IP address such as 127.0.0.1 or ::1, or localhost"
-        ) from None
-    if not address.is_loopback:
-        raise InputError(
-            "host",
-            host,
-            "must be a loopback address (127.0.0.1, ::1, localhost): the live view has no "
-            "authentication; reach it from another machine through an SSH tunnel",
-        )
-    return host
-
-
-def check_port(port: object) -> int:
-    """`port` as an int if it is 0 (any free port) or 1..65535; else InputError."""
-    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
-        raise InputError("port", port, "must be an integer 1..65535 (0: any free port)")
-    return port
-
-
-class _Listener(ServerListener):
-    """foxglove ServerListener: counts subscriptions and queues latched re-sends."""
-
-    def __init__(self, view: LiveView) -> None:
-        self._view = view
-
-    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
-        self._view._subscribed(channel.id, +1)
-
-    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
-        self._view._subscribed(channel.id, -1)
+#: Size asked for the pipe to the server process (Linux caps it at pipe-max-size, 1 MiB).
+PIPE_BYTES = 1 << 20
+#: Records queued in the simulator's process at most while the pipe is full.
+PIPE_BACKLOG = 8192
+#: The flusher re-checks for a close this often while the pipe stays full (s).
+_RECHECK_S = 0.5
+_PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])
 
 
 class LiveView:
@@ -114,30 +70,49 @@ class LiveView:
         self.host = check_host(host)
         check_port(port)
         self._latched = frozenset(latched)
-        self._context = Context()
-        self._channels: dict[tuple[str, str], Channel] = {}
+        self._ids: dict[tuple[str, str], int] = {}
         self._lock = threading.Lock()
-        self._last: dict[int, bytes] = {}  # channel id -> last message of a latched topic
+        self._queue: deque[tuple[bytes, bool]] = deque()  # records the pipe had no room for
+        self._offset = 0  # bytes of the queue's first record written already
+        self._dropped = 0  # records dropped here, not yet reported to the server
+        self._dropped_total = 0
+        self._hub_dropped = 0
         self._subscriptions = 0
-        self._log_time = 0
-        self._resend: queue.SimpleQueue[int | None] = queue.SimpleQueue()
-        try:
-            self._server: WebSocketServer = foxglove.start_server(
-                name=name,
-                host=self.host,
-                port=port,
-                server_listener=_Listener(self),
-                context=self._context,
-            )
-        except RuntimeError as exc:  # FoxgloveError: "Failed to bind port: ..."
-            reason = str(exc).split(": ", 1)[-1]
-            raise InputError(
-                "port", port, f"cannot serve on {host}:{port} ({reason}); choose a free port"
-            ) from None
-        self.port = int(self._server.port)
-        self._worker = threading.Thread(target=self._resend_loop, name="live_view", daemon=True)
-        self._worker.start()
         self._closed = False
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(
+            p for p in (_PACKAGE_ROOT, env.get("PYTHONPATH", "")) if p
+        )
+        command = [sys.executable, "-m", "gripper_sim.live.hub_process", self.host, str(port)]
+        self._proc = subprocess.Popen(
+            [*command, name, *sorted(self._latched)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            env=env,
+        )
+        assert self._proc.stdin is not None and self._proc.stdout is not None
+        self._events: IO[bytes] = self._proc.stdout
+        first = json.loads(self._events.readline() or b"null")
+        if not isinstance(first, dict) or "port" not in first:
+            self._proc.stdin.close()
+            self._proc.wait()
+            if isinstance(first, dict) and "error" in first:
+                field, value, allowed = first["error"]
+                raise InputError(field, value, allowed)
+            raise GripperSimError(
+                f"the live view's server process failed ({self._proc.returncode})"
+            )
+        self.port = int(first["port"])
+        self._fd = self._proc.stdin.fileno()
+        with contextlib.suppress(OSError):  # F_SETPIPE_SZ: Linux only
+            fcntl.fcntl(self._fd, getattr(fcntl, "F_SETPIPE_SZ", 1031), PIPE_BYTES)
+        os.set_blocking(self._fd, False)
+        self._wake = threading.Event()
+        self._reader = threading.Thread(target=self._read_events, name="live_view_events")
+        self._flusher = threading.Thread(target=self._flush_loop, name="live_view_flush")
+        for thread in (self._reader, self._flusher):
+            thread.daemon = True
+            thread.start()
 
     @property
     def url(self) -> str:
@@ -147,46 +122,56 @@ class LiveView:
 
     @property
     def watched(self) -> bool:
+        """Always True: the view keeps every channel's last message (the current frame
+        tree among them) for clients that join later, so it takes every message."""
+        return True
+
+    @property
+    def subscribed(self) -> bool:
         """True while at least one client subscribes to at least one channel."""
         return self._subscriptions > 0
 
-    def channel(self, topic: str, typename: str) -> Channel:
-        """The channel of (topic, typename), created (and advertised) on first use."""
-        key = (topic, typename)
-        found = self._channels.get(key)
-        if found is not None:
-            return found
-        schema = Schema(
-            name=typename, encoding=SCHEMA_ENCODING, data=message_definition(typename).encode()
-        )
-        with self._lock:
-            found = self._channels.get(key)
-            if found is None:
-                found = Channel(
-                    topic, schema=schema, message_encoding=MESSAGE_ENCODING, context=self._context
-                )
-                self._channels[key] = found
-        return found
+    @property
+    def dropped(self) -> int:
+        """Messages lost so far: not handed to the server, or not to a slow client."""
+        return self._dropped_total + self._hub_dropped
+
+    @property
+    def channels(self) -> int:
+        """Channels created so far (each advertised with its first message)."""
+        return len(self._ids)
 
     def log(self, topic: str, typename: str, data: bytes, log_time_ns: int) -> None:
-        """Send one message (CDR bytes) on `topic`; kept for late subscribers if latched."""
-        channel = self.channel(topic, typename)
-        if log_time_ns > self._log_time:
-            self._log_time = log_time_ns
-        if topic in self._latched:
-            self._last[channel.id()] = data
-        channel.log(data, log_time=log_time_ns)
+        """Send one message (CDR bytes) on `topic` (the server keeps the last of each)."""
+        key = (topic, typename)
+        channel = self._ids.get(key)
+        with self._lock:
+            if channel is None:
+                message_definition(typename)  # InputError for an unknown type, here
+                channel = self._ids.setdefault(key, len(self._ids) + 1)
+                name = f"{topic}\0{typename}".encode()
+                self._put(hp.RECORD.pack(len(name), hp.CHANNEL, channel, 0) + name, True)
+            record = hp.RECORD.pack(len(data), hp.MESSAGE, channel, log_time_ns) + data
+            self._put(record, topic in self._latched)
+            self._flush()
 
     def close(self) -> None:
-        """Stop the server and the re-send thread (idempotent)."""
+        """Hand over what is queued, end the server process (it closes every connection
+        with a close frame) and wait for it (idempotent)."""
         if self._closed:
             return
-        self._closed = True
-        self._resend.put(None)
-        self._worker.join(timeout=2.0)
-        self._server.stop()
-        for channel in self._channels.values():
-            channel.close()
+        with self._lock:
+            self._closed = True
+            self._wake.set()
+            with contextlib.suppress(OSError):
+                os.set_blocking(self._fd, True)
+                self._flush()
+        assert self._proc.stdin is not None
+        with contextlib.suppress(OSError):
+            self._proc.stdin.close()
+        self._proc.wait()
+        self._reader.join()
+        self._flusher.join()
 
     def __enter__(self) -> LiveView:
         return self
@@ -195,37 +180,70 @@ class LiveView:
         self.close()
 
     # ------------------------------------------------------------------ internals
-    def _subscribed(self, channel_id: int, change: int) -> None:
-        """From the server's thread: count the subscription; queue a latched re-send
-        (logging from inside the server's callback could wait on its own locks)."""
-        with self._lock:
-            self._subscriptions = max(0, self._subscriptions + change)
-        if change > 0 and channel_id in self._last:
-            self._resend.put(channel_id)
+    def _put(self, record: bytes, keep: bool) -> None:
+        """Queue one record; when full drop the oldest unlatched one (lock held)."""
+        queue = self._queue
+        if len(queue) >= PIPE_BACKLOG:
+            for k in range(1, len(queue)):  # not the first: it may be half written
+                if not queue[k][1]:
+                    del queue[k]
+                    self._dropped += 1
+                    self._dropped_total += 1
+                    break
+        queue.append((record, keep))
 
-    def _resend_loop(self) -> None:
-        by_id = {}
-        while (channel_id := self._resend.get()) is not None:
-            # the server calls on_subscribe before the subscription takes effect for
-            # log(): a message sent at once can miss the new subscriber
-            time.sleep(RESEND_DELAY_S)
-            if channel_id not in by_id:
-                by_id = {c.id(): c for c in list(self._channels.values())}
-            data = self._last.get(channel_id)
-            channel = by_id.get(channel_id)
-            if data is not None and channel is not None:
-                channel.log(data, log_time=self._log_time)
+    def _flush(self) -> None:
+        """Write queued records while the pipe takes them; once the queue is empty, the
+        count of records dropped meanwhile follows as a DROPPED record (lock held)."""
+        queue = self._queue
+        while True:
+            if not queue:
+                if not self._dropped:
+                    return
+                report, self._dropped = self._dropped, 0
+                queue.append((hp.RECORD.pack(0, hp.DROPPED, 0, report), True))
+            record = queue[0][0]
+            try:
+                n = os.write(self._fd, memoryview(record)[self._offset :])
+            except BlockingIOError:
+                self._wake.set()  # the flusher waits for room
+                return
+            except (BrokenPipeError, ValueError):
+                queue.clear()  # the server process is gone
+                return
+            self._offset += n
+            if self._offset == len(record):
+                queue.popleft()
+                self._offset = 0
+
+    def _flush_loop(self) -> None:
+        """Write what the pipe had no room for as soon as it has (select releases the
+        GIL), so a late client gets the last state even when nothing more is logged."""
+        while True:
+            self._wake.wait()
+            with self._lock:
+                self._wake.clear()
+                if self._closed:
+                    return
+                pending = bool(self._queue)
+            if pending:
+                with contextlib.suppress(OSError, ValueError):
+                    # wakes when the pipe has room; the bound only lets it see a close
+                    select.select([], [self._fd], [], _RECHECK_S)
+                with self._lock:
+                    if self._closed:
+                        return
+                    self._flush()  # sets the wake-up again if the pipe is still full
+
+    def _read_events(self) -> None:
+        for line in self._events:
+            event = json.loads(line)
+            if "subscriptions" in event:
+                self._subscriptions = int(event["subscriptions"])
+            if "dropped" in event:
+                self._hub_dropped = int(event["dropped"])
 
 
 def open_live_view(host: str, port: int, *, name: str = "gripper_sim") -> LiveView:
-    """A LiveView with the simulator's latched topics, every TICK_TOPICS and
-    LATCHED_TOPICS channel advertised at once (a client that subscribes on connecting
-    then gets their first message, e.g. the outcome, as it is sent)."""
-    view = LiveView(host, port, latched=LATCHED_TOPICS, name=name)
-    try:
-        for topic in (*TICK_TOPICS, *LATCHED_TOPICS):
-            view.channel(topic, TYPES[topic])
-    except BaseException:
-        view.close()
-        raise
-    return view
+    """A LiveView that latches the simulator's scene and trial topics (`LIVE_LATCHED`)."""
+    return LiveView(host, port, latched=LIVE_LATCHED, name=name)

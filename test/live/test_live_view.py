@@ -1,12 +1,14 @@
 """The live view: a Foxglove WebSocket server of the simulator's CDR messages.
 
-A Foxglove WebSocket client (python `websockets`, subprotocol foxglove.sdk.v1) on
-loopback reads the serverInfo and advertise messages, subscribes to channels and collects
-the binary message-data frames (opcode 1: subscription id uint32 LE, log time uint64 LE,
-payload). Payloads are decoded with the rosbags Jazzy typestore. The servers are
-`LiveView` in this process, `gripper-sim live` and a real sim_node with
-`foxglove_port`. Every wait ends as soon as its condition holds (generous timeouts);
-no assertion depends on how fast the machine is.
+A Foxglove WebSocket client (python `websockets`) on loopback offers one subprotocol
+(`foxglove.websocket.v1` unless a test says otherwise: what Lichtblick and
+@foxglove/ws-protocol's FoxgloveClient offer), reads the serverInfo and advertise
+messages, subscribes to channels, collects the binary message-data frames (opcode 1:
+subscription id uint32 LE, log time uint64 LE, payload) and records how the connection
+closed (code, and whether a close frame came). Payloads are decoded with the rosbags
+Jazzy typestore. The servers are `LiveView` in this process, `gripper-sim live` and a
+real sim_node with `foxglove_port`. Every wait ends as soon as its condition holds
+(generous timeouts); no assertion depends on how fast the machine is.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import os
 import signal
 import socket
 import struct
@@ -30,7 +33,8 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from gripper_sim.errors import InputError
-from gripper_sim.live.server import SUBPROTOCOL, LiveView, message_definition
+from gripper_sim.live import wire
+from gripper_sim.live.server import LiveView, message_definition
 from gripper_sim.model.engine import Engine, simulate
 from gripper_sim.model.params import GraspInputs
 from gripper_sim.protocol import ticks as live
@@ -40,15 +44,21 @@ TIMEOUT = 120.0
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 CLI = "import sys; from gripper_sim.cli import main; sys.exit(main())"
 REQUIRED = ["/joint_states", "/tf", "/hand/markers", "/contact/markers", "/object/pose"]
+V1, SDK_V1 = "foxglove.websocket.v1", "foxglove.sdk.v1"
 
 
 class FoxgloveClient:
     """A Foxglove WebSocket client in a thread of its own: subscribes to `topics` (all
     advertised channels if None) as they are advertised and keeps every message."""
 
-    def __init__(self, url: str, topics: list[str] | None = None) -> None:
+    def __init__(self, url: str, topics: list[str] | None = None, subprotocol: str = V1) -> None:
         self.url = url
         self.topics = topics
+        self.subprotocol = subprotocol
+        self.accepted: str | None = None  # the subprotocol the server chose
+        self.close_code: int | None = None  # as the client saw it (1006: no close frame)
+        self.close_frame_received = False
+        self.statuses: list[dict[str, Any]] = []
         self.server_info: dict[str, Any] = {}
         self.channels: dict[str, dict[str, Any]] = {}  # topic -> advertised channel
         self.messages: dict[str, list[tuple[int, bytes]]] = {}
@@ -74,39 +84,50 @@ class FoxgloveClient:
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         async with websockets.connect(
-            self.url, subprotocols=[SUBPROTOCOL], max_size=None, close_timeout=0.5
+            self.url, subprotocols=[self.subprotocol], max_size=None, close_timeout=5.0
         ) as ws:
-            by_sub: dict[int, str] = {}
-            stopper = asyncio.ensure_future(self._stop.wait())
-            while not self._stop.is_set():
-                recv = asyncio.ensure_future(ws.recv())
-                done, _ = await asyncio.wait({recv, stopper}, return_when=asyncio.FIRST_COMPLETED)
-                if recv not in done:
-                    recv.cancel()
-                    break
-                try:
-                    frame = recv.result()
-                except websockets.ConnectionClosed:
-                    break
-                if isinstance(frame, bytes):
-                    if frame[0] == 1:
-                        sub, log_time = struct.unpack_from("<IQ", frame, 1)
-                        with self._lock:
-                            self.messages.setdefault(by_sub[sub], []).append((log_time, frame[13:]))
-                    continue
-                msg = json.loads(frame)
-                if msg["op"] == "serverInfo":
-                    self.server_info = msg
-                elif msg["op"] == "advertise":
-                    subs = []
-                    for channel in msg["channels"]:
-                        self.channels[channel["topic"]] = channel
-                        if self.topics is None or channel["topic"] in self.topics:
-                            sub_id = len(by_sub) + 1
-                            by_sub[sub_id] = channel["topic"]
-                            subs.append({"id": sub_id, "channelId": channel["id"]})
-                    if subs:
-                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+            self.accepted = ws.subprotocol
+            await self._read(ws)
+        self.close_code = ws.close_code
+        self.close_frame_received = ws.protocol.close_rcvd is not None
+
+    async def _read(self, ws: Any) -> None:
+        import websockets
+
+        assert self._stop is not None
+        by_sub: dict[int, str] = {}
+        stopper = asyncio.ensure_future(self._stop.wait())
+        while not self._stop.is_set():
+            recv = asyncio.ensure_future(ws.recv())
+            done, _ = await asyncio.wait({recv, stopper}, return_when=asyncio.FIRST_COMPLETED)
+            if recv not in done:
+                recv.cancel()
+                break
+            try:
+                frame = recv.result()
+            except websockets.ConnectionClosed:
+                break
+            if isinstance(frame, bytes):
+                if frame[0] == 1:
+                    sub, log_time = struct.unpack_from("<IQ", frame, 1)
+                    with self._lock:
+                        self.messages.setdefault(by_sub[sub], []).append((log_time, frame[13:]))
+                continue
+            msg = json.loads(frame)
+            if msg["op"] == "serverInfo":
+                self.server_info = msg
+            elif msg["op"] == "status":
+                self.statuses.append(msg)
+            elif msg["op"] == "advertise":
+                subs = []
+                for channel in msg["channels"]:
+                    self.channels[channel["topic"]] = channel
+                    if self.topics is None or channel["topic"] in self.topics:
+                        sub_id = len(by_sub) + 1
+                        by_sub[sub_id] = channel["topic"]
+                        subs.append({"id": sub_id, "channelId": channel["id"]})
+                if subs:
+                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
     def got(self, topic: str) -> list[tuple[int, bytes]]:
         with self._lock:
@@ -198,34 +219,203 @@ def check_joint_states(
 
 
 # ---------------------------------------------------------------------- LiveView itself
-def test_channels_messages_and_latching(clients: list[FoxgloveClient]) -> None:
-    """Channels carry cdr/ros2msg; a message logged while subscribed arrives unchanged
-    with its log time; a late subscriber gets the latched topic's last message, not the
-    other topics' old ones."""
+def suffix_of(got: list[tuple[int, bytes]], sent: list[tuple[int, bytes]]) -> bool:
+    """`got` is what a client that subscribed at some point must get of `sent`: the
+    channel's last message at subscription, then everything after it (no gap, no repeat)."""
+    return bool(got) and got == sent[len(sent) - len(got) :]
+
+
+def tick_batch(inputs: GraspInputs, engine: Engine, k: int) -> list[live.LiveMessage]:
+    return live.tick_messages(
+        engine, inputs, (0, k * 1_000_000), bodies=range(5), markers_text=f"tick {k}"
+    )
+
+
+@pytest.mark.parametrize("subprotocol", [V1, SDK_V1])
+def test_each_subprotocol_is_served(subprotocol: str, clients: list[FoxgloveClient]) -> None:
+    """A client offering only `subprotocol` gets it: serverInfo, every channel advertised
+    (cdr, ros2msg) and every message from its subscription on, bytes and log times
+    unchanged; when it closes, the server answers with a close frame (1000)."""
     inputs = GraspInputs()
-    t = (0, 5_000_000)
-    with LiveView("127.0.0.1", 0, latched=["/hand/markers"]) as view:
-        assert view.port > 0 and view.url == f"ws://127.0.0.1:{view.port}"
-        old_markers = live.trial_messages(inputs, (0, 1))[0][2]
-        markers = live.trial_messages(inputs, t)[0][2]
-        view.log("/hand/markers", live.MARKER_ARRAY, old_markers, 1)
-        view.log("/hand/markers", live.MARKER_ARRAY, markers, 5_000_000)
-        js = live.tick_messages(Engine(inputs), inputs, t)
-        view.log("/joint_states", live.JOINT_STATE, js[0][2], 5_000_000)  # before anyone
+    engine = Engine(inputs)
+    sent: dict[str, list[tuple[int, bytes]]] = {}
+    with LiveView("127.0.0.1", 0) as view:
+        first = tick_batch(inputs, engine, 1)[0]
+        assert first[0] == "/joint_states"
+        view.log(*first, 1_000_000)  # before any client: handed over on subscribing
+        sent["/joint_states"] = [(1_000_000, first[2])]
+        client = FoxgloveClient(view.url, subprotocol=subprotocol)
+        clients.append(client)
+        client.wait_until(lambda: view.subscribed, "the subscription")
+        for k in range(2, 60):
+            for topic, typename, data in tick_batch(inputs, engine, k):
+                view.log(topic, typename, data, k * 1_000_000)
+                sent.setdefault(topic, []).append((k * 1_000_000, data))
+        client.wait_until(
+            lambda: all(client.got(t)[-1:] == s[-1:] for t, s in sent.items()),
+            "the last message of every channel",
+        )
+        assert client.accepted == subprotocol
+        assert client.server_info["op"] == "serverInfo"
+        assert client.server_info["name"] == "gripper_sim"
+        assert set(client.channels) == set(sent)
+        assert client.got("/joint_states") == sent["/joint_states"]  # all of them
+        for topic, messages in sent.items():
+            assert suffix_of(client.got(topic), messages), topic
+        check_channels(client, list(sent))
+        assert client.statuses == [] and view.dropped == 0
+        client.close()
+        assert client.error is None, client.error
+        assert (client.close_code, client.close_frame_received) == (1000, True)
+
+
+def test_server_close_sends_a_close_frame(clients: list[FoxgloveClient]) -> None:
+    """close() ends every connection with a close frame (1001, going away)."""
+    view = LiveView("127.0.0.1", 0)
+    try:
         client = FoxgloveClient(view.url)
         clients.append(client)
-        client.wait_until(lambda: bool(client.got("/hand/markers")), "the latched markers")
-        assert client.server_info["op"] == "serverInfo"
-        assert client.got("/hand/markers") == [(5_000_000, markers)]
-        client.wait_until(lambda: view.watched, "the subscriptions")
-        view.log("/joint_states", live.JOINT_STATE, js[0][2], 6_000_000)
-        client.wait_until(lambda: bool(client.got("/joint_states")), "a joint state")
-        assert client.got("/joint_states") == [(6_000_000, js[0][2])]  # the old one: never
-        decoded = client.decoded("/hand/markers")[0]
+        client.wait_until(lambda: bool(client.server_info), "serverInfo")
+    finally:
+        view.close()
+    client.wait_until(client.closed.is_set, "the connection to end")
+    assert client.error is None, client.error
+    assert (client.close_code, client.close_frame_received) == (1001, True)
+
+
+@pytest.mark.parametrize("offered", [["foxglove.websocket.v2"], []])
+def test_other_subprotocols_are_refused(offered: list[str]) -> None:
+    import websockets
+
+    async def connect(url: str) -> None:
+        async with websockets.connect(url, subprotocols=offered or None):
+            pass
+
+    with LiveView("127.0.0.1", 0) as view, pytest.raises(websockets.InvalidStatus) as exc:
+        asyncio.run(connect(view.url))
+    assert exc.value.response.status_code == 400
+
+
+def test_late_subscriber_gets_the_latched_message_alone(clients: list[FoxgloveClient]) -> None:
+    """A latched topic's last message goes to the client that subscribes, at once and at
+    the newest log time; the clients there already do not get it again; an unlatched
+    channel's last message keeps its own log time. (The server runs in its own process,
+    fed in order: a client sees each channel's messages from some point on, no gap, no
+    repeat; the waits make the point deterministic.)"""
+    inputs = GraspInputs()
+    engine = Engine(inputs)
+    old = live.trial_messages(inputs, (0, 1))[-1]
+    markers = live.trial_messages(inputs, (0, 5_000_000))[-1]
+    newer = live.trial_messages(inputs, (0, 7_000_000))[-1]
+    assert old[0] == markers[0] == "/hand/markers"
+    sent = [(1, old[2]), (5_000_000, markers[2])]
+    with LiveView("127.0.0.1", 0, latched=["/hand/markers"]) as view:
+        view.log(*old, 1)
+        view.log(*markers, 5_000_000)
+        first = FoxgloveClient(view.url, ["/hand/markers", "/joint_states"])
+        clients.append(first)
+        first.wait_until(lambda: first.got("/hand/markers")[-1:] == sent[-1:], "the markers")
+        assert suffix_of(first.got("/hand/markers"), sent)
+        joints = tick_batch(inputs, engine, 6)[0]
+        view.log(*joints, 6_000_000)
+        first.wait_until(lambda: bool(first.got("/joint_states")), "the joint state")
+        second = FoxgloveClient(view.url)  # the server has taken the joint state now
+        clients.append(second)
+        second.wait_until(
+            lambda: bool(second.got("/hand/markers")) and bool(second.got("/joint_states")),
+            "the last messages for the second client",
+        )
+        assert second.got("/hand/markers") == [(6_000_000, markers[2])]  # newest log time
+        assert second.got("/joint_states") == [(6_000_000, joints[2])]
+        view.log(*newer, 7_000_000)
+        first.wait_until(
+            lambda: first.got("/hand/markers")[-1:] == [(7_000_000, newer[2])], "the newer"
+        )
+        assert suffix_of(first.got("/hand/markers"), [*sent, (7_000_000, newer[2])])
+        second.wait_until(lambda: len(second.got("/hand/markers")) == 2, "the newer markers")
+        assert second.got("/hand/markers")[1] == (7_000_000, newer[2])
+        decoded = first.decoded("/hand/markers")[-1]
         frames = {mk.header.frame_id for mk in decoded.markers}
         assert frames == {"palm", "link_A", "link_B", "link_C", "link_D", "object"}
         assert all(mk.frame_locked == (mk.header.frame_id != "palm") for mk in decoded.markers)
-        check_channels(client, ["/hand/markers", "/joint_states"])
+
+
+def test_a_full_queue_drops_the_oldest_unlatched_message() -> None:
+    """A client's queue holds BACKLOG entries; beyond it the oldest that is not a frame
+    of its own (serverInfo, advertise) nor a hand-over is dropped, and counted."""
+    from gripper_sim.live import hub as server
+
+    loop = asyncio.new_event_loop()
+    try:
+        client = server._Client(None, loop)  # type: ignore[arg-type]
+        client.put((server._FRAME, 0, b"info", True))
+        client.put((1, 0, b"latched", True))
+        for k in range(server.BACKLOG + 3):
+            client.put((2, k, b"x", False))
+        assert client.dropped == 5  # 2 kept entries + BACKLOG + 3 puts, BACKLOG kept
+        entries = list(client.queue)
+        assert len(entries) == server.BACKLOG
+        assert entries[:2] == [(server._FRAME, 0, b"info", True), (1, 0, b"latched", True)]
+        assert [e[1] for e in entries[2:]] == list(range(5, server.BACKLOG + 3))
+    finally:
+        loop.close()
+
+
+def test_a_starved_server_loses_only_what_it_reports(clients: list[FoxgloveClient]) -> None:
+    """The server process stopped (SIGSTOP) while the simulator logs on: the pipe fills,
+    records queue in the simulator's process, the oldest unlatched ones are dropped;
+    after SIGCONT the client gets the latched message logged last, and the messages it
+    received plus the drops reported to it in status warnings are exactly those sent."""
+    import re
+
+    from gripper_sim.live import server
+
+    inputs = GraspInputs()
+    joints = tick_batch(inputs, Engine(inputs), 1)[0]
+    markers = live.trial_messages(inputs, (0, 1))[-1]
+    with LiveView("127.0.0.1", 0, latched=["/hand/markers"]) as view:
+        view.log(*joints, 0)
+        view.log(*markers, 0)
+        client = FoxgloveClient(view.url)
+        clients.append(client)
+        client.wait_until(lambda: bool(client.got("/hand/markers")), "the markers")
+        client.wait_until(lambda: bool(client.got("/joint_states")), "a joint state")
+        os.kill(view._proc.pid, signal.SIGSTOP)
+        try:
+            sent = 1 + 3 * server.PIPE_BACKLOG  # far more than the pipe and the queue hold
+            for k in range(1, sent):
+                view.log(*joints, k)
+            view.log(*markers, sent)  # latched: never dropped
+            assert view.dropped > 0
+        finally:
+            os.kill(view._proc.pid, signal.SIGCONT)
+        client.wait_until(
+            lambda: client.got("/hand/markers")[-1:] == [(sent, markers[2])], "the last markers"
+        )
+
+        def reported() -> int:
+            return sum(int(re.match(r"\d+", st["message"])[0]) for st in client.statuses)  # type: ignore[index]
+
+        client.wait_until(lambda: len(client.got("/joint_states")) + reported() == sent, "all")
+        stamps = [t for t, _ in client.got("/joint_states")]
+        assert stamps == sorted(set(stamps)) and stamps[-1] == sent - 1
+        assert all(st["level"] == wire.STATUS_WARNING for st in client.statuses)
+        client.wait_until(lambda: reported() == view.dropped, "the drop counts to agree")
+
+
+def test_wire_requests() -> None:
+    sub = wire.parse_request('{"op": "subscribe", "subscriptions": [{"id": 3, "channelId": 7}]}')
+    assert sub == wire.Subscribe(((3, 7),))
+    assert wire.parse_request('{"op": "unsubscribe", "subscriptionIds": [3]}') == (
+        wire.Unsubscribe((3,))
+    )
+    assert wire.parse_request('{"op": "getParameters", "parameterNames": []}') is None
+    for bad in ("[", "{}", '{"op": "subscribe"}', '{"op": "subscribe", "subscriptions": [{}]}'):
+        with pytest.raises(wire.RequestError):
+            wire.parse_request(bad)
+    for n in (0, 125, 126, 65535, 65536):
+        frame = wire.frame(bytes(n))
+        assert frame[0] == 0x82 and len(frame) == n + (2 if n < 126 else 4 if n < 65536 else 10)
 
 
 def test_bad_port_host_and_type() -> None:
@@ -253,9 +443,10 @@ def test_bad_port_host_and_type() -> None:
 # ---------------------------------------------------------------------- the CLI
 def test_cli_live_serves_a_trial(clients: list[FoxgloveClient]) -> None:
     """`gripper-sim live` waits for a client, serves the grasp and prints its outcome,
-    which is simulate()'s; every served joint state is simulate()'s row of its tick."""
+    which is simulate()'s; every served joint state is simulate()'s row of its tick;
+    every advertised channel carries data; Ctrl-C closes with a close frame (1001)."""
     argv = [sys.executable, "-c", CLI, "live", "--x", "0.05", "--y", "0.08"]
-    argv += ["--port", "0", "--json", "--hold", "0", "--real-time-factor", "4"]
+    argv += ["--port", "0", "--json", "--real-time-factor", "4"]
     proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.PIPE, text=True)
     try:
         assert proc.stdout is not None
@@ -264,7 +455,17 @@ def test_cli_live_serves_a_trial(clients: list[FoxgloveClient]) -> None:
         client = FoxgloveClient(first["url"])
         clients.append(client)
         result = json.loads(proc.stdout.readline())  # after the trial
-        assert proc.wait(timeout=TIMEOUT) == 0
+        end_ns = 1_000_000 * (1 + result["steps"])
+        client.wait_until(  # the CLI's last message: every channel is advertised by now
+            lambda: [t for t, _ in client.got("/contact/markers")[-1:]] == [end_ns],
+            "the final /contact/markers",
+        )
+        client.wait_until(
+            lambda: all(client.got(topic) for topic in client.channels),
+            "data on every advertised channel",
+        )
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=TIMEOUT) == 130
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -283,6 +484,80 @@ def test_cli_live_serves_a_trial(clients: list[FoxgloveClient]) -> None:
     assert [int(m.data) for m in client.decoded("/trial_id")] == [1]
     poses = client.decoded("/object/pose")
     assert all(p.header.frame_id == "palm" for p in poses) and poses
+    silent = [topic for topic in client.channels if not client.got(topic)]
+    assert silent == [], f"advertised but never carried data: {silent}"
+    assert not {"/grasp/phase", "/grasp/outcome", "/trial/status"} & set(client.channels)
+    assert (client.close_code, client.close_frame_received) == (1001, True)
+
+
+def check_late_scene(client: FoxgloveClient, inputs: GraspInputs, q: Any, pose: Any) -> None:
+    """The /tf a late client got is the frame tree at joint angles `q` and object pose
+    `pose` (unless they are None), and every marker it got (/hand/markers,
+    /contact/markers) has a frame that resolves through that /tf to palm (frame-locked,
+    or palm itself)."""
+    from foxglove_checks import FrameTree
+
+    from gripper_sim.protocol import scene
+
+    tf = client.decoded("/tf")
+    tree = FrameTree(tf)
+    latest = max(ns_of(tr.header.stamp) for msg in tf for tr in msg.transforms)
+    expected = []
+    if q is not None and pose is not None:
+        expected = [*scene.link_transforms(inputs.P, inputs.L_L, q), scene.object_transform(pose)]
+    for child, parent, x, y, yaw in expected:
+        tr = tree.at(child, latest)
+        assert tr is not None and tr.parent == parent, child
+        assert (tr.x, tr.y) == pytest.approx((x, y), abs=1e-12), child
+        assert 2.0 * np.arctan2(tr.qz, tr.qw) == pytest.approx(
+            np.arctan2(np.sin(yaw), np.cos(yaw)), abs=1e-9
+        ), child
+    placed = 0
+    for topic in ("/hand/markers", "/contact/markers"):
+        for marker in client.decoded(topic)[-1].markers:
+            frame = marker.header.frame_id
+            assert frame == "palm" or marker.frame_locked, (topic, marker.ns)
+            assert tree.chain(frame, latest) is not None, (topic, marker.ns, frame)
+            placed += 1
+    assert placed == len(scene.hand_marker_specs()) + 6, placed
+
+
+def test_cli_late_joiner_gets_the_last_state(clients: list[FoxgloveClient]) -> None:
+    """A client that connects after the trial gets /trial_id, the frame tree of the
+    final state (/tf), /hand/markers, the final /contact/markers and /joint_limits, and
+    can place every marker; Ctrl-C then closes it with a close frame (1001)."""
+    argv = [sys.executable, "-c", CLI, "live", "--x", "0.05", "--y", "0.08", "--no-wait"]
+    argv += ["--port", "0", "--json", "--real-time-factor", "8"]
+    proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        first = json.loads(proc.stdout.readline())
+        result = json.loads(proc.stdout.readline())  # the trial is over
+        client = FoxgloveClient(first["url"])
+        clients.append(client)
+        scene_topics = ["/trial_id", "/tf", "/hand/markers", "/contact/markers", "/joint_limits"]
+        client.wait_until(
+            lambda: all(client.got(topic) for topic in scene_topics), "the latched scene"
+        )
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=TIMEOUT) == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    client.wait_until(client.closed.is_set, "the server to close")
+    assert (client.close_code, client.close_frame_received) == (1001, True)
+    inputs = GraspInputs(x_i=0.05, y_i=0.08)
+    trial = simulate(inputs)
+    assert result["final"] == trial.final
+    assert [int(m.data) for m in client.decoded("/trial_id")] == [1]
+    final = trial.final
+    check_late_scene(client, inputs, trial.q[-1], (final["x"], final["y"], final["theta"]))
+    end_ns = 1_000_000 * (1 + trial.steps)
+    for topic in scene_topics:  # each one message: the last, handed over at the newest time
+        assert [t for t, _ in client.got(topic)] == [end_ns], topic
+    (limits,) = client.decoded("/joint_limits")
+    assert list(limits.effort) == list(inputs.torque_limits)
 
 
 @pytest.mark.parametrize(
@@ -320,7 +595,9 @@ def test_cli_port_in_use() -> None:
 def test_sim_node_serves_a_lockstep_grasp(tmp_path: Path, clients: list[FoxgloveClient]) -> None:
     """sim_node with foxglove_port (lockstep, with grasp_controller): the grasp still
     equals simulate() (outcome and every served joint state); /tf and the scene are
-    served; a client that connects after the grasp still gets the latched topics."""
+    served; every advertised channel carries data (/joint_commands too); a client that
+    connects after the grasp gets the latched topics and the scene, and can place every
+    marker."""
     from ros_helpers.graph import NodeProcs, Probe, domain
 
     from gripper_sim.ros.client import GraspClient
@@ -334,13 +611,13 @@ def test_sim_node_serves_a_lockstep_grasp(tmp_path: Path, clients: list[Foxglove
         probe.spin_until(
             lambda: (
                 probe.node.count_publishers("/grasp/outcome") > 0
+                and probe.node.count_publishers("/joint_states") > 0
                 and probe.node.count_subscribers("/joint_states") > 0
+                and f"live view: ws://127.0.0.1:{port}" in procs.output(sim)
             ),
             TIMEOUT,
-            "sim_node and grasp_controller",
+            "sim_node (with its live view) and grasp_controller",
         )
-        probe.spin_for(1.0)
-        assert f"live view: ws://127.0.0.1:{port}" in procs.output(sim)
         client = FoxgloveClient(f"ws://127.0.0.1:{port}")
         clients.append(client)
         client.wait_until(lambda: all(t in client.channels for t in REQUIRED), "the channels")
@@ -368,13 +645,23 @@ def test_sim_node_serves_a_lockstep_grasp(tmp_path: Path, clients: list[Foxglove
         outcome = client.decoded("/grasp/outcome")[-1]
         assert outcome.message == trial.outcome
 
-        late = FoxgloveClient(f"ws://127.0.0.1:{port}", ["/hand/markers", "/trial/status"])
+        silent = [topic for topic in client.channels if not client.got(topic)]
+        assert silent == [], f"advertised but never carried data: {silent}"
+        assert client.got("/joint_commands"), "the controller's commands are served"
+
+        latched = ["/trial_id", "/trial/status", "/grasp/phase", "/grasp/outcome"]
+        scene_topics = ["/tf", "/hand/markers", "/contact/markers", "/joint_limits"]
+        late = FoxgloveClient(f"ws://127.0.0.1:{port}", latched + scene_topics)
         clients.append(late)
         late.wait_until(
-            lambda: bool(late.got("/hand/markers")) and bool(late.got("/trial/status")),
-            "the latched topics for a late client",
+            lambda: all(late.got(topic) for topic in latched + scene_topics),
+            "the latched topics and the scene for a late client",
         )
-        assert late.got("/hand/markers")[-1][1] == client.got("/hand/markers")[-1][1]
+        assert late.got("/hand/markers")[0][1] == client.got("/hand/markers")[-1][1]
+        assert late.decoded("/grasp/outcome")[0].message == trial.outcome
+        early_tf = {data for _, data in client.got("/tf")}
+        assert late.got("/tf")[0][1] in early_tf  # a state the sim served, not a made-up one
+        check_late_scene(late, GraspInputs(x_i=0.0, y_i=0.12), None, None)
         assert procs.stop(sim, signal.SIGINT) == 0, procs.output(sim)
     finally:
         procs.close()
