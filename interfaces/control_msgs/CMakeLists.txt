@@ -1,0 +1,21 @@
+# The gripper subset of control_msgs for a gripper_sim virtual environment (built by
+# scripts/setup.sh).
+cmake_minimum_required(VERSION 3.8)
+project(control_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(action_msgs REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(sensor_msgs REQUIRED)
+find_package(std_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/GripperCommand.msg"
+  "action/GripperCommand.action"
+  "action/ParallelGripperCommand.action"
+  DEPENDENCIES action_msgs builtin_interfaces sensor_msgs std_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
