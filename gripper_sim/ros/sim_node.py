@@ -61,6 +61,7 @@ from .parameters import (
 from .publication import ENV as PUBLICATION_ENV
 from .publication import choose_publication_mode, publication_mode_for
 from .spin import declare_executor_parameter, declare_typed, run_nodes
+from .tf_publisher import TfPublisher
 
 __all__ = ["SimNode", "MODES", "NODE_PARAMETERS", "READY", "RUNNING", "ENDED", "main"]
 
@@ -314,7 +315,7 @@ class SimNode(Node):
             DiagnosticStatus, m.TRIAL_STATUS, rm.latched_qos(10)
         )
         self._diag_pub = self.create_publisher(DiagnosticArray, m.DIAGNOSTICS, 10)
-        #: Per-tick topics (those of live.tick_messages but /joint_states and /tf).
+        #: Per-tick topics (those of live.tick_messages but /joint_states).
         self._tick_pubs: dict[str, Any] = {
             m.CLOCK: self._clock_pub,
             m.OBJECT_POSE: self._pose_pub,
@@ -328,6 +329,8 @@ class SimNode(Node):
         ):
             self._tick_pubs[m.contact_wrench_topic(body)] = wrench_pub
             self._tick_pubs[m.contact_point_topic(body)] = point_pub
+        self._frames = TfPublisher(self, self._inputs)  # /tf, /tf_static, robot_description
+        self._tick_pubs[scene.TF_TOPIC] = self._frames.tf_publisher
         self.create_subscription(JointState, m.JOINT_COMMANDS, self._on_command, qos, raw=True)
         self._phase_text = "no grasp_controller"
         self._controller_opening = False  # its /grasp/phase says it opens the hand
@@ -510,6 +513,7 @@ class SimNode(Node):
         self._publish_status()
         t0 = m.split_ns(self._trial_start_ns)
         self._marker_pub.publish(scene.hand_markers_cdr(inputs, t0))  # latched: the scene
+        self._frames.new_trial(inputs, t0)
         if self._sinks:
             for topic, _, data in live.trial_messages(inputs, t0):
                 self._sink_log(topic, data, self._trial_start_ns)
@@ -570,12 +574,12 @@ class SimNode(Node):
                 bodies=bodies,
                 markers_text=text,
                 joint_states=False,
-                tf=bool(sinks),
+                tf=True,
             )
             publishers = self._tick_pubs
             for topic, _, data in others:
                 publisher = publishers.get(topic)
-                if publisher is not None:  # /tf: for the sinks only
+                if publisher is not None:
                     publisher.publish(data)
         elif sinks:
             others = live.tick_messages(
