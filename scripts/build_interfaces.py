@@ -93,10 +93,15 @@ def fingerprint() -> str:
     sources += sorted(p for p in INTERFACES.rglob("*") if p.is_file())
     for path in sources:
         digest.update(str(path.relative_to(ROOT)).encode() + b"\0" + path.read_bytes() + b"\0")
+    # The ros-* wheels that hold the files (ros-jazzy-* are only names that require them:
+    # adding one for a package already present changes nothing built here), and numpy.
     wheels = sorted(
-        f"{dist.metadata['Name']}=={dist.version}"
-        for dist in importlib.metadata.distributions()
-        if dist.metadata["Name"] and dist.metadata["Name"].lower().startswith(("ros-", "numpy"))
+        f"{name}=={version}"
+        for name, version in (
+            ((dist.metadata["Name"] or "").lower(), dist.version)
+            for dist in importlib.metadata.distributions()
+        )
+        if name.startswith(("ros-", "numpy")) and not name.startswith("ros-jazzy-")
     )
     digest.update("\n".join([sys.version, *wheels]).encode())
     return digest.hexdigest()
