@@ -6,7 +6,9 @@
 
 `grasp_at` sets x_i, y_i on the sim (one SetParametersAtomically call), resets it,
 waits until the controller has seen the new trial, starts the grasp and waits for the
-trial's /grasp/outcome. Every call uses `call_async`; by default the client spins the
+trial's /grasp/outcome. `gripper_command` sends the controller's
+control_msgs/GripperCommand action instead (docs/ROS.md, "GripperCommand") and returns
+its result and status. Every call uses `call_async`; by default the client spins the
 node's executor (or a private one) until the answer is in. If another thread spins the
 node already, pass `spin=False`. Failures raise `RosError` (service missing, timeout,
 refused call) or `InputError` (the sim refused the start position).
@@ -24,22 +26,29 @@ from __future__ import annotations
 import math
 import re
 import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from action_msgs.msg import GoalStatus, GoalStatusArray
+from control_msgs.action import GripperCommand
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.action import ActionClient
+from rclpy.action.client import ClientGoalHandle
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
+from unique_identifier_msgs.msg import UUID
 
 from ..errors import InputError, RosError
 from ..protocol.messages import GRASP_OUTCOME, GRASP_PHASE, TRIAL_STATUS
 from .msgs import latched_qos, values_of
 
-__all__ = ["GraspResult", "GraspClient"]
+__all__ = ["GraspResult", "GripperCommandResult", "GraspClient"]
 
 _TRIAL = re.compile(r"^trial (\d+)\b")
 _GRASPING = re.compile(r"^grasping trial (\d+)\b")
@@ -75,6 +84,32 @@ class GraspResult:
         )
 
 
+@dataclass(frozen=True)
+class GripperCommandResult:
+    """How a GripperCommand goal ended: its status and the result's fields."""
+
+    status: str  # succeeded | aborted | canceled
+    position: float  # m, the opening
+    effort: float  # N m
+    stalled: bool
+    reached_goal: bool
+
+
+#: rcl_action's goal status QoS: reliable, transient local, keep last 1.
+STATUS_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+_CANCEL_SEEN = (GoalStatus.STATUS_CANCELING, GoalStatus.STATUS_CANCELED)
+_GOAL_STATUS = {
+    GoalStatus.STATUS_SUCCEEDED: "succeeded",
+    GoalStatus.STATUS_ABORTED: "aborted",
+    GoalStatus.STATUS_CANCELED: "canceled",
+}
+
+
 class GraspClient:
     """Grasps through the sim's and the controller's services (see the module docstring)."""
 
@@ -105,6 +140,8 @@ class GraspClient:
         )
         self._reset = node.create_client(Trigger, f"{sim}/reset")
         self._start = node.create_client(Trigger, f"{controller}/start_grasp")
+        self._action: ActionClient | None = None  # GripperCommand, created when first used
+        self._goal_status: dict[bytes, int] = {}  # goal id -> latest GoalStatus.status
         self._outcomes: dict[int, GraspResult] = {}
         self._seen: tuple[int, str] = (0, "")  # (sim trial, sim state) the controller saw
         self._driving = 0  # the latest trial the controller has reported grasping
@@ -265,9 +302,139 @@ class GraspClient:
         self._spin_until(lambda: trial in self._outcomes, deadline, f"the outcome of trial {trial}")
         return self._outcomes[trial]
 
+    def _gripper(self) -> ActionClient:
+        """The GripperCommand client and a subscription to its goals' status (created on
+        first use)."""
+        if self._action is None:
+            name = f"{self._controller}/gripper_cmd"
+            self._action = ActionClient(self._node, GripperCommand, name)
+            self._subs.append(
+                self._node.create_subscription(
+                    GoalStatusArray, f"{name}/_action/status", self._on_goal_status, STATUS_QOS
+                )
+            )
+        return self._action
+
+    def _on_goal_status(self, msg: GoalStatusArray) -> None:
+        for status in msg.status_list:
+            self._goal_status[bytes(status.goal_info.goal_id.uuid)] = int(status.status)
+
+    def send_gripper_goal(
+        self,
+        position: float,
+        max_effort: float = 0.0,
+        *,
+        timeout: float = 60.0,
+        on_feedback: Callable[[Any], None] | None = None,
+    ) -> Any:
+        """Send a GripperCommand goal (position: the opening in m; below the current one
+        closes, at or above opens) to the controller's ~/gripper_cmd; the accepted goal's
+        rclpy ClientGoalHandle. `on_feedback` gets every GripperCommand.Feedback. The goal
+        is sent once; should its answer be lost, the goal's entry in the server's status
+        topic stands for it. RosError when it is rejected or nothing says so in time."""
+        if not (math.isfinite(position) and math.isfinite(max_effort)):
+            raise InputError("position, max_effort", (position, max_effort), "finite numbers")
+        deadline = time.monotonic() + timeout
+        action = self._gripper()
+        name = f"{self._controller}/gripper_cmd"
+        self._spin_until(action.server_is_ready, deadline, f"action server {name}")
+        goal = GripperCommand.Goal()
+        goal.command.position = float(position)
+        goal.command.max_effort = float(max_effort)
+        goal_id = UUID(uuid=list(uuid.uuid4().bytes))
+        key = bytes(goal_id.uuid)
+
+        def feedback(msg: Any) -> None:
+            if on_feedback is not None:
+                on_feedback(msg.feedback)
+
+        sent = action.send_goal_async(goal, feedback_callback=feedback, goal_uuid=goal_id)
+        self._spin_until(
+            lambda: sent.done() or key in self._goal_status, deadline, f"{name} to take the goal"
+        )
+        if not sent.done():  # accepted (its status is out), the answer was lost
+            response = GripperCommand.Impl.SendGoalService.Response(accepted=True)
+            return ClientGoalHandle(action, goal_id, response)
+        handle = sent.result()
+        if handle is None or not handle.accepted:
+            raise RosError(f"{name} rejected the goal (position {position} m)")
+        return handle
+
+    def gripper_result(self, handle: Any, timeout: float = 60.0) -> GripperCommandResult:
+        """Wait for the result of a goal of `send_gripper_goal`; the request is sent again
+        every `resend_after` s without an answer (it is safe to repeat)."""
+        deadline = time.monotonic() + timeout
+        futures = [handle.get_result_async()]
+
+        def done() -> bool:
+            return any(f.done() for f in futures)
+
+        while not done():
+            try:
+                resend_at = min(deadline, time.monotonic() + self._resend_s)
+                self._spin_until(done, resend_at, "")
+            except RosError:
+                if time.monotonic() >= deadline:
+                    raise RosError(
+                        f"timed out waiting for the result of {self._controller}/gripper_cmd "
+                        f"({len(futures)} requests)"
+                    ) from None
+                futures.append(handle.get_result_async())
+        answer = next(f for f in futures if f.done()).result()
+        result = answer.result
+        return GripperCommandResult(
+            status=_GOAL_STATUS.get(answer.status, f"status {answer.status}"),
+            position=float(result.position),
+            effort=float(result.effort),
+            stalled=bool(result.stalled),
+            reached_goal=bool(result.reached_goal),
+        )
+
+    def cancel_gripper_goal(self, handle: Any, timeout: float = 60.0) -> None:
+        """Cancel a goal of `send_gripper_goal` (the motors stop); sent again every
+        `resend_after` s until the answer or the goal's canceling status is in."""
+        deadline = time.monotonic() + timeout
+        key = bytes(handle.goal_id.uuid)
+        futures = [handle.cancel_goal_async()]
+
+        def done() -> bool:
+            status = self._goal_status.get(key)
+            return any(f.done() for f in futures) or status in _CANCEL_SEEN
+
+        while not done():
+            try:
+                self._spin_until(done, min(deadline, time.monotonic() + self._resend_s), "")
+            except RosError:
+                if time.monotonic() >= deadline:
+                    raise RosError(
+                        f"timed out canceling a {GripperCommand.__name__} goal"
+                    ) from None
+                futures.append(handle.cancel_goal_async())
+        canceling = any(f.done() and f.result().goals_canceling for f in futures)
+        if not canceling and self._goal_status.get(key) not in _CANCEL_SEEN:
+            raise RosError("the controller refused to cancel the goal (it has ended)")
+
+    def gripper_command(
+        self,
+        position: float,
+        max_effort: float = 0.0,
+        *,
+        timeout: float = 60.0,
+        on_feedback: Callable[[Any], None] | None = None,
+    ) -> GripperCommandResult:
+        """`send_gripper_goal` and `gripper_result`: the goal's status and result fields;
+        `timeout` (s) bounds the whole call."""
+        deadline = time.monotonic() + timeout
+        handle = self.send_gripper_goal(
+            position, max_effort, timeout=timeout, on_feedback=on_feedback
+        )
+        return self.gripper_result(handle, max(0.0, deadline - time.monotonic()))
+
     def close(self) -> None:
         """Destroy the clients and subscriptions this object created on the node."""
         for sub in self._subs:
             self._node.destroy_subscription(sub)
         for client in (self._params, self._reset, self._start):
             self._node.destroy_client(client)
+        if self._action is not None:
+            self._action.destroy()

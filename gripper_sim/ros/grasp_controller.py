@@ -30,6 +30,7 @@ from ..model.params import JOINT_NAMES, GraspInputs
 from ..protocol import messages as m
 from ..protocol.parameters import FIELDS, START_FIELDS, differing, inputs_from_values, to_ros
 from . import msgs as rm
+from .gripper_action import GripperActionServer
 from .parameters import (
     apply_changes,
     coerce_numbers,
@@ -101,6 +102,9 @@ class GraspController(Node):
         self.create_service(Trigger, "~/start_grasp", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
         self.create_service(Trigger, "~/open", self._on_open)
+        self._gripper_action = GripperActionServer(  # control_msgs GripperCommand
+            self, start=self._on_start, stop=self._on_stop, open_=self._on_open
+        )
         self.add_pre_set_parameters_callback(coerce_numbers)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._publish_phase()
@@ -190,6 +194,7 @@ class GraspController(Node):
             return
         ns = joints.ns
         self._last, self._last_ns = joints, ns
+        self._gripper_action.joint_state(ns, joints.position, joints.effort)
         if ns == self._sent[0] and self._state != IDLE:
             # The same state again: in lockstep the sim republishes a state it has no answer
             # to (the command was lost, e.g. before discovery completed). Send the same

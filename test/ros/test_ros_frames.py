@@ -32,8 +32,7 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
-    tmp = tmp_path_factory.mktemp("frames")
-    with lockstep_graph(tmp, domain(44), "frames_probe", action=False) as g:
+    with lockstep_graph(tmp_path_factory.mktemp("frames"), domain(44), "frames_probe") as g:
         yield g
 
 
@@ -51,7 +50,19 @@ def closed(graph: Graph) -> Closed:
     status = graph.ready_trial()
     graph.ok(f"{CTL}/start_grasp")
     ended = graph.wait_status(int(status["trial_id"]), "ended")
-    return Closed(status, inputs_from_values(status), int(ended["stamp_ns"]))
+    end_ns = int(ended["stamp_ns"])
+
+    def last_frames_in() -> bool:  # /tf of the last state: two messages, maybe in flight
+        frames = {
+            tf.child_frame_id
+            for msg in graph.probe.decoded("/tf")
+            for tf in msg.transforms
+            if nanoseconds(tf.header.stamp) == end_ns
+        }
+        return frames == set(scene.FRAME_PARENTS)
+
+    graph.probe.spin_until(last_frames_in, TIMEOUT, "/tf of the trial's last state")
+    return Closed(status, inputs_from_values(status), end_ns)
 
 
 def _states_by_stamp(graph: Graph) -> dict[int, Any]:

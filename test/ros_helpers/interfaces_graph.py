@@ -10,26 +10,24 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from control_msgs.action import GripperCommand
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.action import ActionClient
 from ros_helpers.graph import TIMEOUT, NodeProcs, Probe
 from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
+from gripper_sim.ros.client import GraspClient, GripperCommandResult
 from gripper_sim.ros.msgs import latched_qos, values_of
 from gripper_sim.ros.tf_publisher import TF_STATIC_QOS
 
 SIM = "/gripper_sim"
 CTL = "/grasp_controller"
-ACTION = f"{CTL}/gripper_cmd"
 
 
 @dataclass
 class Graph:
     procs: NodeProcs
     probe: Probe
-    action: ActionClient
+    client: GraspClient
 
     def statuses(self) -> list[dict[str, str]]:
         return [values_of(m) for m in self.probe.messages["/trial/status"]]
@@ -64,29 +62,21 @@ class Graph:
         return status
 
     def send(self, position: float, feedback: list[Any]) -> Any:
-        """Send a GripperCommand goal; its accepted goal handle."""
-        goal = GripperCommand.Goal()
-        goal.command.position = position
-        goal.command.max_effort = 0.0
-        sent = self.action.send_goal_async(
-            goal, feedback_callback=lambda msg: feedback.append(msg.feedback)
-        )
-        self.probe.spin_until(sent.done, TIMEOUT, "the goal to be accepted")
-        handle = sent.result()
-        assert handle.accepted
-        return handle
+        """Send a GripperCommand goal (GraspClient over rclpy's ActionClient); its goal
+        handle, once accepted."""
+        return self.client.send_gripper_goal(position, timeout=TIMEOUT, on_feedback=feedback.append)
 
-    def result(self, handle: Any) -> Any:
-        done = handle.get_result_async()
-        self.probe.spin_until(done.done, TIMEOUT, "the action's result")
-        return done.result()
+    def result(self, handle: Any) -> GripperCommandResult:
+        return self.client.gripper_result(handle, TIMEOUT)
+
+    def cancel(self, handle: Any) -> None:
+        self.client.cancel_gripper_goal(handle, TIMEOUT)
 
 
 @contextmanager
-def lockstep_graph(tmp: Path, domain_id: int, name: str, *, action: bool = True) -> Iterator[Graph]:
-    """sim_node (lockstep) and grasp_controller in `domain_id`, and a probe recording
-    what the tests look at (with `action`, ready once the GripperCommand server is);
-    every process must exit with status 0."""
+def lockstep_graph(tmp: Path, domain_id: int, name: str) -> Iterator[Graph]:
+    """sim_node (lockstep) and grasp_controller in `domain_id`, a probe recording what the
+    tests look at and a GraspClient on it; every process must exit with status 0."""
     procs = NodeProcs(tmp, domain_id)
     probe = Probe(domain_id, name)
     try:
@@ -99,17 +89,14 @@ def lockstep_graph(tmp: Path, domain_id: int, name: str, *, action: bool = True)
         probe.record(TFMessage, "/tf_static", TF_STATIC_QOS)
         procs.node("sim_node", "mode:=lockstep")
         procs.node("grasp_controller")
-        client = ActionClient(probe.node, GripperCommand, ACTION)
         probe.spin_until(
-            lambda: (
-                bool(probe.messages["/trial/status"])
-                and bool(probe.messages["/grasp/phase"])
-                and (client.server_is_ready() or not action)
-            ),
+            lambda: bool(probe.messages["/trial/status"]) and bool(probe.messages["/grasp/phase"]),
             TIMEOUT,
             "sim_node and grasp_controller",
         )
+        client = GraspClient(probe.node, executor=probe.executor)
         yield Graph(procs, probe, client)
+        client.close()
     finally:
         procs.close()
         probe.close()
