@@ -6,7 +6,9 @@ geometry change. Lockstep graph: nothing depends on wall-clock speed."""
 
 from __future__ import annotations
 
+import json
 import math
+import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -14,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 from rcl_interfaces.srv import GetParameters
-from ros_helpers.graph import TIMEOUT, domain
+from ros_helpers.graph import REPO, TIMEOUT, domain
 from ros_helpers.interfaces_graph import CTL, SIM, Graph, lockstep_graph
 from std_msgs.msg import String
 
@@ -166,3 +168,28 @@ def test_a_geometry_change_publishes_a_new_description(graph: Graph) -> None:
         TIMEOUT,
         "/tf_static of the new fingertips",
     )
+
+
+def test_layout_urdf_layer_draws_the_published_description(graph: Graph) -> None:
+    """The layout's URDF layer reads the topic sim_node publishes the URDF on, and every
+    link of that URDF is a frame /tf or /tf_static carries (or the root `palm`)."""
+    layout = json.loads((REPO / "config" / "gripper_sim.foxglove-layout.json").read_text())
+    layers = [
+        layer
+        for key, panel in layout["configById"].items()
+        if key.startswith("3D!")
+        for layer in panel.get("layers", {}).values()
+        if layer.get("layerId") == "foxglove.Urdf"
+    ]
+    assert [(x["sourceType"], x["topic"]) for x in layers] == [("topic", "/robot_description")]
+    received: list[String] = []
+    graph.probe.node.create_subscription(
+        String, "/robot_description", received.append, TF_STATIC_QOS
+    )
+    graph.probe.spin_until(lambda: bool(received), TIMEOUT, "/robot_description")
+    links = {e.attrib["name"] for e in ET.fromstring(received[-1].data).findall("link")}
+    frames = {tf.child_frame_id for msg in graph.probe.decoded("/tf") for tf in msg.transforms}
+    frames |= {
+        tf.child_frame_id for msg in graph.probe.messages["/tf_static"] for tf in msg.transforms
+    }
+    assert links - {scene.DISPLAY_FRAME} == frames - {scene.OBJECT_FRAME}
