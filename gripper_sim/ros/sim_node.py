@@ -574,7 +574,7 @@ class SimNode(Node):
                 bodies=bodies,
                 markers_text=text,
                 joint_states=False,
-                tf=True,
+                tf=bool(sinks) or self._frames.tf_wanted,
             )
             publishers = self._tick_pubs
             for topic, _, data in others:

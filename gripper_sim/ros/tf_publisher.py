@@ -3,7 +3,8 @@
 - /tf (tf2_msgs/TFMessage, reliable, volatile, depth 100 as tf2's TransformBroadcaster):
   the bytes `scene.tf_links_cdr` and `scene.tf_object_cdr` pack, the same the bags carry
   (bags/tf_synth.py) and the live view serves, published by sim_node with the other
-  per-tick topics (every `publish_every`-th tick and a trial's first and last);
+  per-tick topics (every `publish_every`-th tick and a trial's first and last) while
+  /tf has a subscriber (`tf_wanted`);
 - /tf_static (transient local, depth 1, as tf2's StaticTransformBroadcaster): the frames
   fixed for a trial, the fingertips `link_C_tip` and `link_D_tip` (protocol/urdf.py),
   sent again at each trial whose geometry differs;
@@ -94,6 +95,12 @@ class TfPublisher:
         )
         node.add_on_set_parameters_callback(self._on_set_parameters)
         self._description_pub.publish(String(data=self._description))
+
+    @property
+    def tf_wanted(self) -> bool:
+        """Whether /tf has a subscriber: packing and sending it costs the tick ~0.1 ms
+        (bench/bench_ros_lockstep.py), so sim_node builds it only then (or for its sinks)."""
+        return self.tf_publisher.get_subscription_count() > 0
 
     @property
     def description(self) -> str:
