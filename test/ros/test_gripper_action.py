@@ -57,11 +57,16 @@ def closed(graph: Graph) -> Closed:
 def test_gripper_command_closes_like_simulate(graph: Graph, closed: Closed) -> None:
     status, inputs, trial = closed.status, closed.inputs, closed.trial
     feedback, answer = closed.feedback, closed.answer
-    outcome = next(
-        values_of(m)
-        for m in graph.probe.messages["/grasp/outcome"]
-        if values_of(m)["trial_id"] == status["trial_id"]
-    )
+
+    def outcome_of_trial() -> dict[str, str] | None:  # may come after the action's result
+        for m in graph.probe.messages["/grasp/outcome"]:
+            if values_of(m)["trial_id"] == status["trial_id"]:
+                return values_of(m)
+        return None
+
+    graph.probe.spin_until(lambda: outcome_of_trial() is not None, TIMEOUT, "/grasp/outcome")
+    outcome = outcome_of_trial()
+    assert outcome is not None
     assert outcome["outcome"] == trial.outcome
     failed = trial.outcome == "failed"
     assert answer.status == ("aborted" if failed else "succeeded")
