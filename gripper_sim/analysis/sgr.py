@@ -40,7 +40,8 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 
 DEFAULT_STEP_OVER_S = 0.0125  # Delta / S (section 5)
-OUTCOME_NAMES = ("enveloping", "non_enveloping", "failed", "interfering")
+#: Kept only for gripper_sim.bags.manifest (edited elsewhere); use engine.OUTCOMES.
+OUTCOME_NAMES = tuple(OUTCOMES.values())
 
 
 def workspace_area(inputs: GraspInputs) -> float:
@@ -215,7 +216,7 @@ def sgr_from_outcomes(
                 "start", (a, b), f"is not a cell centre of the grid of step {grid.step:g} m"
             )
         if o not in codes:
-            raise InputError("outcome", o, f"must be one of {', '.join(OUTCOME_NAMES)}")
+            raise InputError("outcome", o, f"must be one of {', '.join(OUTCOMES.values())}")
         outcome[index[key]] = codes[o]
         if times is not None:
             tt[index[key]] = float(times[k])

@@ -137,7 +137,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--first-contact",
         dest="first_contact",
         choices=("impulse", "paper"),
-        help="first-contact velocity model (MODEL-NOTES item 2)",
+        help="first-contact velocity model (docs/MODEL.md section 5.2)",
     )
     src.add_argument(
         "--set",

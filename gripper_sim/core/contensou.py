@@ -2,17 +2,14 @@
 
 A disk of radius R under uniform pressure, sliding at speed v and spinning at theta_dot,
 u = v / (|theta_dot| R): the friction force F opposes v and the torque M opposes
-theta_dot, F = mu N f(u), M = mu N R m(u) (closed forms in MODEL-NOTES, from the complete
-elliptic integrals K, E of modulus k, computed here by the arithmetic-geometric mean so
+theta_dot, F = mu N f(u), M = mu N R m(u) (closed forms in docs/MODEL.md section 6, from the
+complete elliptic integrals K, E of modulus k, computed here by the arithmetic-geometric mean so
 that the compiled kernels need no scipy).
 """
 
 from __future__ import annotations
 
 import math
-
-import numpy as np
-import numpy.typing as npt
 
 from .jit import jit
 
@@ -22,8 +19,6 @@ __all__ = [
     "torque_ratio",
     "friction_ratios",
     "surface_friction",
-    "force_ratio_array",
-    "torque_ratio_array",
 ]
 
 _FOUR_3PI = 4.0 / (3.0 * math.pi)
@@ -124,17 +119,3 @@ def surface_friction(
     elif w < 0.0:
         torque = mu_n * radius * m
     return fx, fy, torque
-
-
-def force_ratio_array(u: npt.ArrayLike) -> npt.NDArray[np.float64]:
-    """Vectorised F / (mu N) for tests and plots."""
-    arr = np.asarray(u, dtype=np.float64)
-    out: npt.NDArray[np.float64] = np.vectorize(force_ratio, otypes=[np.float64])(arr)
-    return out
-
-
-def torque_ratio_array(u: npt.ArrayLike) -> npt.NDArray[np.float64]:
-    """Vectorised M / (mu N R) for tests and plots."""
-    arr = np.asarray(u, dtype=np.float64)
-    out: npt.NDArray[np.float64] = np.vectorize(torque_ratio, otypes=[np.float64])(arr)
-    return out

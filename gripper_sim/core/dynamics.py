@@ -220,7 +220,12 @@ def _constraint_accel(
 
 @jit_inline
 def _surface(prm: FloatArray, st: FloatArray, fs: FloatArray) -> tuple[float, float, float]:
-    """Kinetic surface friction at the disk's velocity, also stored in fs (F_x, F_y, T)."""
+    """Kinetic surface friction at the disk's velocity, also stored in fs (F_x, F_y, T).
+
+    The paper projects F_f on the link through the angle psi_A of the disk's velocity
+    (Eq. 4, psi_A = atan((l_A_dot - omega_A (R + E)) / (omega_A l_A)); F_f cos psi_A and
+    F_f sin psi_A in Eqs. 5, 6 and 12); here the same components are F_f . n and F_f . t.
+    """
     fx, fy, tq = surface_friction(
         st[S_VX], st[S_VY], st[S_W], prm[P_R], prm[P_MUSD] * prm[P_M] * prm[P_G]
     )
@@ -261,7 +266,12 @@ def _one_contact(
     ft: FloatArray,
     fs: FloatArray,
 ) -> tuple[int, float, float, float]:
-    """One-body contact (Eqs. 5-13 for any link or the palm): stick or slip at the body."""
+    """One-body contact (Eqs. 5-13 for any link or the palm): stick or slip at the body.
+
+    Normal force from the constraint along n (Eq. 5); the rotation of the disk,
+    I theta_ddot = -R F_t + T_f, is Eq. 6 (with the centrifugal term in F_t's balance);
+    with rolling (Eq. 7) they give Eq. 8, and slip switches to Eqs. 11-13.
+    """
     m = prm[P_M]
     inertia = prm[P_I]
     radius = prm[P_R]
@@ -432,7 +442,8 @@ def _pair(
     ft: FloatArray,
     fs: FloatArray,
 ) -> tuple[int, float, float, float, int, int]:
-    """Two-body contact (section 2.3): held, carried, jammed in equilibrium, or slipping.
+    """Two-body contact (section 2.3): held, carried, jammed in equilibrium (Eqs. 14-15), or
+    slipping along both bodies (Eq. 16, solved for the two normal forces).
 
     Returns (routine, ax, ay, alpha, stalled_mask, single_body): when one contact lets
     go, the routine is the remaining one-contact (or free) routine, already solved, and

@@ -1,6 +1,6 @@
 """Hand geometry: link poses, body motions and disk-capsule contacts (G-S routines).
 
-Shapes (MODEL-NOTES item 3): each link is a capsule, the segment joint-to-tip swept by a
+Shapes (docs/MODEL.md section 2): each link is a capsule, the segment joint-to-tip swept by a
 disc of radius E (the finger's half thickness), so the grasping faces sit E off the link
 axis and tips and joints are rounded. The palm is the capsule of the segment between the
 lower joints, radius P_O: its face lies P_O off the joint line, its ends are rounded.
@@ -189,7 +189,12 @@ def closest_on_segment(
 
 @jit_inline
 def disk_contacts(prm: FloatArray, seg: FloatArray, px: float, py: float, ct: FloatArray) -> None:
-    """Fill `ct` (5 x 6): gap, normal, rim contact point and end curvature for each body."""
+    """Fill `ct` (5 x 6): gap, normal, rim contact point and end curvature for each body.
+
+    The disk touches body b when its centre lies R + r_b from b's segment; on the flat face
+    of link A that is Eq. 1, p = l_A i_l + (R + E) i_alpha (l_A along the link from the
+    joint, i_alpha across it), and on a rounded end the same distance to the end point.
+    """
     radius = prm[P_R]
     for b in range(N_BODIES):
         cx, cy, s = closest_on_segment(
@@ -225,7 +230,12 @@ def min_gap(ct: FloatArray) -> float:
 
 @jit_inline
 def body_velocity(mot: FloatArray, b: int, x: float, y: float) -> tuple[float, float]:
-    """Velocity (m/s) of body b's material point at (x, y)."""
+    """Velocity (m/s) of body b's material point at (x, y).
+
+    The disk's velocity relative to the body is v_rel = v - this: for link A (turning at
+    omega_A about its joint) v = v_rel + omega_A z x p is Eq. 2,
+    v = [l_A_dot - omega_A (R + E)] i_l + omega_A l_A i_alpha.
+    """
     om = mot[b, MOT_OMEGA]
     return -om * (y - mot[b, MOT_OY]), om * (x - mot[b, MOT_OX])
 

@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from .geometry import CT_NX, CT_NY, CT_PX, CT_PY, SEG_AX, SEG_AY
 from .jit import jit, jit_inline
-from .layout import BODY_PALM, P_G, P_M, P_MULS, P_MUSS, P_T
+from .layout import P_G, P_M, P_MULS, P_MUSS, P_T
 
 __all__ = [
     "psi_angle",
@@ -26,19 +26,10 @@ __all__ = [
     "pair_in_equilibrium",
     "form_closure",
     "joint_torque",
-    "finger_of",
 ]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-
-
-@jit
-def finger_of(b: int) -> int:
-    """Finger index (0 or 1) of a link body, -1 for the palm."""
-    if b == BODY_PALM:
-        return -1
-    return b % 2
 
 
 @jit

@@ -28,7 +28,7 @@ from ..core.trial import (
     run_trial,
     start_clearance,
 )
-from ..errors import InputError
+from ..errors import InputError, SimulationError
 from .params import BODY_NAMES, GraspInputs
 
 __all__ = [
@@ -47,6 +47,7 @@ __all__ = [
     "contact_bodies",
     "classify_pose",
     "routine_names",
+    "check_state",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -268,10 +269,31 @@ def _routine_log(
     return tuple(log)
 
 
+def check_state(st: FloatArray, inputs: GraspInputs) -> None:
+    """Raise SimulationError if the state (one row or a time series of rows, layout of
+    gripper_sim.core.layout) holds a non-finite value or a penetration past CONTACT_TOL."""
+    rows = np.atleast_2d(st)
+    bad = ~np.isfinite(rows)
+    if np.any(bad):
+        k, col = (int(v) for v in np.argwhere(bad)[0])
+        raise SimulationError(
+            f"non-finite state at t = {float(rows[k, L.S_T]):.6g} s (state column {col}) "
+            f"for inputs {inputs!r}"
+        )
+    pen = float(rows[:, L.S_MAXPEN].max())
+    if pen > L.CONTACT_TOL:
+        k = int(np.argmax(rows[:, L.S_MAXPEN] > L.CONTACT_TOL))
+        raise SimulationError(
+            f"penetration {pen:.3g} m past the tolerance {L.CONTACT_TOL:g} m at "
+            f"t = {float(rows[k, L.S_T]):.6g} s for inputs {inputs!r}"
+        )
+
+
 def simulate(inputs: GraspInputs | None = None, **changes: Any) -> Trial:
     """Simulate one grasp. `changes` override fields of `inputs` (default: the reference).
 
-    Deterministic: the same inputs give bit-identical results.
+    Deterministic: the same inputs give bit-identical results. SimulationError if the
+    state becomes non-finite or a body penetrates the disk past the contact tolerance.
     """
     base = inputs if inputs is not None else GraspInputs()
     if changes:
@@ -283,6 +305,7 @@ def simulate(inputs: GraspInputs | None = None, **changes: Any) -> Trial:
     steps, term, outcome, reason, mask, _ = run_trial(prm, rec)
     r = rec[: steps + 1]
     st = r[:, : L.N_ST]
+    check_state(st, base)
     phase = r[:, L.N_ST + L.D_PHASE : L.N_ST + L.D_PHASE + 2].astype(np.int64)
     contact = st[:, L.S_CONTACT].astype(np.int64)
     routine = st[:, L.S_ROUTINE].astype(np.int64)
@@ -381,6 +404,7 @@ class Engine:
         if c.shape != (4,) or not np.all(np.isfinite(c)):
             raise InputError("command", c.tolist(), "need 4 finite joint speeds in rad/s")
         _step(self._prm, self._st, c)
+        check_state(self._st, self.inputs)
 
     @property
     def state(self) -> FloatArray:

@@ -5,7 +5,7 @@ the grid engine, the ROS nodes and the CLI. Lengths are in m, angles in rad, spe
 rad/s, torques in N m, inside. The paper's user units (mm, degrees) are accepted only at
 the edge: `GraspInputs.from_mapping(..., units="paper")` and the YAML loader.
 
-Joint conventions (MODEL-NOTES): the paper angles alpha_A (from +x, closing increases),
+Joint conventions (docs/MODEL.md section 1): the paper angles alpha_A (from +x, closing increases),
 alpha_B (from +x, initial 180 deg, closing decreases), alpha_C, alpha_D (relative to their
 lower link, closing positive). Internally every joint has a closing-positive coordinate
 q = (alpha_A, pi - alpha_B, alpha_C, alpha_D).
@@ -100,7 +100,7 @@ class GraspInputs:
 
     Torque limits: when `F_r` is set (the default, 0.4) all four limits are
     T = F_r m g S (Eq. 19; `torque_reference="P"` gives Table 2's F_r m g P instead, see
-    MODEL-NOTES item 1). With `F_r=None` the explicit `T_A..T_D` are used.
+    docs/MODEL.md sections 3 and 8). With `F_r=None` the explicit `T_A..T_D` are used.
     Mass: `mass` if given, else rho * pi R^2 H.
     """
 

@@ -4,7 +4,7 @@ The header names every column with its unit, SI throughout, plus the paper angle
 degrees for reading by eye:
 
     t_s,
-    alpha_A_deg .. alpha_D_deg     paper angles (MODEL-NOTES "Shared conventions")
+    alpha_A_deg .. alpha_D_deg     paper angles (docs/MODEL.md section 1)
     q_A_rad .. q_D_rad             closing-positive joint coordinates
     qd_A_radps .. qd_D_radps       realised joint speeds
     effort_A_Nm .. effort_D_Nm     closing-positive resisting joint torques

@@ -1,5 +1,5 @@
 """Support-surface friction with the Contensou effect against the closed forms in
-MODEL-NOTES, scipy's elliptic integrals and direct quadrature over the disk."""
+docs/MODEL.md section 6, scipy's elliptic integrals and direct quadrature over the disk."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from scipy.special import ellipe, ellipk
 
 from gripper_sim.core.contensou import ellipke, friction_ratios, surface_friction
 
-CHECK_VALUES = [  # u, F/(mu N), M/(mu N R)  (MODEL-NOTES)
+CHECK_VALUES = [  # u, F/(mu N), M/(mu N R)  (docs/MODEL.md section 6)
     (0.0, 0.0, 2.0 / 3.0),
     (0.5, 0.48384, 0.54775),
     (1.0, 8.0 / (3.0 * math.pi), 8.0 / (9.0 * math.pi)),

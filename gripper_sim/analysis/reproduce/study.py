@@ -75,10 +75,6 @@ class StudyConfig:
     high_mu_F_r: float = 0.8
     t_max_unit: float = 10.0  # s: the time cap at omega = 1 rad/s (engine default)
 
-    @property
-    def grid_steps(self) -> dict[str, float]:
-        return {"fine": self.fine_over_S, "coarse": self.coarse_over_S}
-
 
 FULL = StudyConfig(
     mode="full",

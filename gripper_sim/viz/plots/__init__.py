@@ -2,7 +2,7 @@
 every contact event, and the joint/contact time series.
 
 Every drawing is in frame `palm` in millimetres (the paper's user units), angles in
-degrees. Bodies are drawn in their real shapes (MODEL-NOTES item 3): each link is the
+degrees. Bodies are drawn in their real shapes (docs/MODEL.md section 2): each link is the
 capsule of its joint-to-tip segment with radius E (so it is 2E thick), the palm is the
 capsule of radius P_O between the lower joints. Force arrows show the force *on the
 object* (normal plus tangential), drawn from the contact point on the disk's rim.
