@@ -4,10 +4,17 @@
 definitions from the Jazzy typestore, so every reader gets `ros2msg` schemas and `cdr`
 messages), refuses to overwrite an existing one, adds a topic's connection the first time
 it is written (or up front), counts messages per topic and closes with metadata.yaml.
+
+A killed writer loses at most about CHUNK_MAX_S of messages: the MCAP chunk being filled
+is closed and handed to the OS once it holds CHUNK_MAX_BYTES (rosbags' own bound, 1 MiB)
+or its first message is CHUNK_MAX_S old, checked on every write and by `flush_due()`
+(the recorder's writer thread calls it when idle), from the first message on. What the
+OS has is kept by a SIGKILL; `gripper-sim bag-recover` reads the closed chunks back.
 """
 
 from __future__ import annotations
 
+import time
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -26,7 +33,18 @@ from rosbags.typesys import Stores, get_typestore
 
 from ..errors import BagError
 
-__all__ = ["BagExistsError", "BagFile", "to_bag_qos", "typestore", "definition"]
+__all__ = [
+    "CHUNK_MAX_BYTES",
+    "CHUNK_MAX_S",
+    "BagExistsError",
+    "BagFile",
+    "to_bag_qos",
+    "typestore",
+    "definition",
+]
+
+CHUNK_MAX_BYTES = 2**20  # rosbags closes a chunk past this many bytes by itself
+CHUNK_MAX_S = 0.5  # s (monotonic): a chunk is closed this long after its first message
 
 
 class BagExistsError(BagError):
@@ -92,6 +110,9 @@ class BagFile:
         for key, value in (custom or {}).items():
             writer.set_custom_data(key, value)
         self.writer = writer
+        self._chunk_since: float | None = None  # monotonic s of the open chunk's first write
+        self._clock = time.monotonic
+        self.flushes = 0  # chunks closed by the time bound
         self.conns: dict[str, Connection] = {}
         self.counts: dict[str, int] = {}
         self.closed = False
@@ -126,6 +147,30 @@ class BagFile:
             conn = self.add(topic, msgtype)
         self.writer.write(conn, log_ns, data)
         self.counts[topic] += 1
+        if self._chunk_since is None:
+            self._chunk_since = self._clock()
+        self.flush_due()
+
+    def flush_due(self) -> bool:
+        """Close the open chunk and hand the file's buffer to the OS if the chunk's first
+        message is CHUNK_MAX_S old, or if rosbags closed it (CHUNK_MAX_BYTES); True if
+        something was flushed."""
+        storage = getattr(self.writer, "storage", None)
+        if storage is None or self.closed or self._chunk_since is None:
+            return False
+        pending = storage.chunk.bio.tell()
+        if pending and self._clock() - self._chunk_since < CHUNK_MAX_S:
+            return False
+        if pending:
+            storage.close_chunk()
+            self.flushes += 1
+        storage.bio.flush()
+        self._chunk_since = None
+        return True
+
+    def set_custom(self, key: str, value: str) -> None:
+        """A custom_data entry of metadata.yaml (and the MCAP's rosbag2 metadata record)."""
+        self.writer.set_custom_data(key, value)
 
     def close(self) -> None:
         """Close the bag (metadata.yaml, MCAP summary); BagError if that fails."""

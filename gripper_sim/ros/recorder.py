@@ -1,8 +1,8 @@
 """`recorder`: records ROS 2 topics into rosbag2 MCAP bags, one per session or per trial.
 
 Subscriptions are raw (`raw=True`): the exact CDR bytes each publisher sent are written
-with rosbags (`Writer(..., version=9, storage_plugin=StoragePlugin.MCAP)`), with the
-message definitions of the rosbags Jazzy typestore, so every reader (rosbags AnyReader,
+with rosbags (bags/writer.py: MCAP, Jazzy message definitions, chunks closed at 1 MiB or
+0.5 s so a killed recorder loses at most about that), so every reader (rosbags AnyReader,
 `mcap` + `mcap_ros2`, Foxglove) gets `ros2msg` schemas and `cdr` messages.
 
 Parameters (see docs/ROS.md, "Recorder"):
@@ -10,36 +10,28 @@ Parameters (see docs/ROS.md, "Recorder"):
 - `output` (string, `bags`): directory that receives the bags.
 - `bag_name` (string, `grasp_YYYYmmdd_HHMMSS` at start-up): name of the bag directory.
 - `split` (`session` | `trial`): one bag for the whole run, or one bag
-  `<output>/<bag_name>_trial<NNNN>` per trial of the simulator.
+  `<output>/<bag_name>_trial<NNNN>` per trial of the simulator (bags/router.py).
 - `topics` (string array, empty): topics to record; empty records every topic in the graph
   except /rosout and /parameter_events (and hidden topics), re-discovered every 0.5 s.
 - `qos_depth` (integer, 1000): KEEP_LAST depth of every subscription.
-- `trial_grace` (double, 10 s): split=trial: how late a message may arrive (see below).
 - `tf` (bool, true): write /tf (tf2_msgs/TFMessage) into every bag, computed from the
-  recorded /joint_states, /object/pose and /trial/status (bags/tf_synth.py): the frame
-  tree Foxglove's 3D panel needs; the graph's own /tf is then not recorded.
+  recorded /joint_states, /object/pose and /trial/status (bags/tf_synth.py).
 
-Log time of each message = the time the recorder takes it from the middleware, on the node
-clock (system time, or /clock when `use_sim_time` is true).
+Two threads. The executor's callbacks only take messages from the middleware (every
+subscription's queue, emptied on each callback) and queue them; a writer thread files and
+writes them. So the DDS queues are emptied as fast as messages come, whatever writing
+costs, and lockstep flow control (protocol/recorder_gate.py) is announced on
+/_recorder_progress right after such a pass: the newest sim-time stamp taken on any
+recorded topic.
 
-split=trial files each message by what it says, not by when it arrives (the middleware
-delivers topics independently, a repaired message seconds late): /trial_id, /trial/status
-and /grasp/outcome by their trial id, /grasp/phase by its sim_trial_id, the topics stamped
-in sim time by their stamp against each trial's first stamp (`trial_start_ns` of
-/trial/status), the others by publish time against the publish time of each trial's
-/trial_id (or first /trial/status). The trials are learnt from /trial_id and /trial/status,
-so a lost /trial_id (a depth-1 writer) loses no trial. A message is written once its trial
-is certain, i.e. once a later trial's start is known or the simulator has reported (in
-/trial/status) being in that trial after the message was published, or at the latest
-`trial_grace` s after it arrived; a trial's bag is closed `trial_grace` s after a later
-trial became known (and every message received until then is written).
+One clock: a message's log time is its header stamp (sim time) where it has one, else the
+newest sim-time stamp taken before it (the sim time at which it was taken).
 
-Lockstep flow control: every PROGRESS_EVERY (10) /joint_states taken, and at the latest
-0.1 s after taking one, the recorder announces on the hidden topic /_recorder_progress
-(diagnostic_msgs/KeyValue: its node name, the sim-time stamp of the newest /joint_states
-it has taken), and a lockstep sim_node waits whenever it would get more than
-`recorder_window` ticks ahead (protocol/recorder_gate.py): a recorder that takes every topic
-it records loses nothing however fast lockstep could go.
+Loss is counted per topic (bags/loss.py: gaps in /joint_states stamps, the middleware's
+message-lost events, the simulator's `published:<topic>` counts), logged at WARN when it
+grows, published on /diagnostics (1 Hz) and written into each bag: a `/recorder/status`
+DiagnosticStatus whenever a loss is found and when the bag closes, and the metadata
+custom_data `gripper_sim.lost` (JSON {topic: lost}) and `gripper_sim.complete`.
 
 Exit status: 0 after SIGINT/SIGTERM (every bag closed, metadata.yaml written), 2 for an
 invalid parameter or a bag directory that exists already (never overwritten), 1 when a bag
@@ -48,14 +40,13 @@ cannot be written.
 
 from __future__ import annotations
 
-import bisect
 import importlib
+import queue
 import re
 import signal
-import struct
 import sys
+import threading
 import time
-from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from datetime import datetime
@@ -64,8 +55,9 @@ from types import FrameType
 from typing import Any
 
 import rclpy
-from diagnostic_msgs.msg import KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
@@ -81,63 +73,59 @@ from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rclpy.utilities import try_shutdown
 from rosbags.interfaces import Nodetype, Qos
 
+from ..bags.loss import STATUS_NAME, LossCounter
+from ..bags.loss import STATUS_TOPIC as LOSS_TOPIC
+from ..bags.router import Message, TrialRouter, stamp_ns
 from ..bags.tf_synth import SOURCE_TOPICS as TF_SOURCES
 from ..bags.tf_synth import TfSynthesizer
 from ..bags.writer import BagError, BagExistsError, BagFile, definition, to_bag_qos, typestore
-from ..errors import InputError
+from ..errors import GripperSimError, InputError
 from ..protocol.recorder_gate import PROGRESS_TOPIC, Announcer
 from ..protocol.scene import TF_TOPIC, TF_TYPE
 from .spin import check_overrides, declare_typed, parameter_error_line, remember_arguments
 
-__all__ = ["TRIAL_TOPIC", "STATUS_TOPIC", "Recorder", "main", "validate_parameter"]
+__all__ = [
+    "TRIAL_TOPIC",
+    "STATUS_TOPIC",
+    "Recorder",
+    "RecorderExitError",
+    "main",
+    "validate_parameter",
+]
 
 #: Topic on which the simulator announces the current trial (std_msgs/msg/UInt32,
 #: reliable, transient-local), incremented on every reset.
 TRIAL_TOPIC = "/trial_id"
-PROGRESS_SOURCE = "/joint_states"  # the topic whose progress a lockstep sim waits for
-TRIAL_TYPE = "std_msgs/msg/UInt32"
 #: The simulator's trial state (diagnostic_msgs/msg/DiagnosticStatus; key-values trial_id,
-#: trial_start_ns = stamp of the trial's first state, stamp_ns = last state published).
+#: trial_start_ns = stamp of the trial's first state, stamp_ns = last state published,
+#: published:<topic> = messages published on <topic> in the trial so far).
 STATUS_TOPIC = "/trial/status"
 STATUS_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 #: Followed for split=trial even when `topics` does not list them (used, not recorded).
 TRIAL_TOPICS = (TRIAL_TOPIC, STATUS_TOPIC)
-#: DiagnosticStatus topics filed by the trial id in one of their key-values.
-TRIAL_KEYS = {
-    STATUS_TOPIC: "trial_id",
-    "/grasp/outcome": "trial_id",
-    "/grasp/phase": "sim_trial_id",
-}
-#: Topics stamped in sim time (header.stamp, /clock's clock, a MarkerArray's first marker),
-#: filed by stamp; /contact/state (UInt8) has none and is filed by publish time.
+#: Topics stamped in sim time (header.stamp, /clock's clock, a MarkerArray's first marker):
+#: they advance the recorder's sim time and are filed by stamp for split=trial.
 SIM_TIME_TOPICS = re.compile(
     r"/clock|/joint_states|/joint_commands|/object/pose|/object/twist|/hand/markers"
-    r"|/contact/[^/]+/(wrench|point)|/contact/markers"
+    r"|/contact/[^/]+/(wrench|point)|/contact/markers|/joint_limits"
 )
 #: Never recorded when `topics` is empty (ros2 bag record --all leaves them out too).
 EXCLUDED_TOPICS = frozenset({"/rosout", "/parameter_events"})
+DIAGNOSTICS_TOPIC = "/diagnostics"
 SPLIT_MODES = ("session", "trial")
 DISCOVERY_PERIOD_S = 0.5
-#: Default of `trial_grace` (s): the middleware has delivered a reliable message about 2 s
-#: late on a loaded machine (a repair waits for the writer's next heartbeat, 3 s apart).
-TRIAL_GRACE_S = 10.0
-MAX_TRIAL_GRACE_S = 3600.0
-#: Messages taken from one subscription per executor callback (amortises executor cost).
-TAKE_BATCH = 256
-#: Held messages written per 0.1 s timer tick at most (a backlog drains without stalling
-#: the executor; each callback also writes about twice as many as it took).
-RELEASE_BATCH = 4096
 MAX_QOS_DEPTH = 1_000_000
+WRITER_IDLE_S = 0.1  # the writer thread's wait for work before it flushes a due chunk
 
 #: The recorder's parameters (validated by `validate_parameter`).
-PARAMETERS = ("output", "bag_name", "split", "qos_depth", "trial_grace", "tf", "topics")
+PARAMETERS = ("output", "bag_name", "split", "qos_depth", "tf", "topics")
 
 EXIT_OK = 0
 EXIT_WRITE_ERROR = 1
 EXIT_BAD_INPUT = 2
 
 
-class RecorderExitError(Exception):
+class RecorderExitError(GripperSimError):
     """Stop the recorder with an exit status and one log line (no traceback)."""
 
     def __init__(self, status: int, message: str) -> None:
@@ -166,11 +154,6 @@ def validate_parameter(name: str, value: Any) -> str | None:
             return "must be an integer"
         if not 1 <= value <= MAX_QOS_DEPTH:
             return f"must be an integer in [1, {MAX_QOS_DEPTH}]"
-    elif name == "trial_grace":
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            return "must be a number of seconds"
-        if not 0.0 <= value <= MAX_TRIAL_GRACE_S:
-            return f"must be in [0, {MAX_TRIAL_GRACE_S:g}] s"
     elif name == "topics":
         if not isinstance(value, list | tuple) or not all(isinstance(t, str) for t in value):
             return "must be a list of topic names"
@@ -192,54 +175,26 @@ class _Topic:
     offered_qos: list[Qos]
     recorded: bool  # False: /trial_id, /trial/status subscribed only to split, not asked for
     subscription: Any = None
-    trial_key: str | None = None  # split=trial: the key-value naming the trial
-    stamp_at: int | None = None  # split=trial: CDR offset of the sim-time stamp
+    stamp_at: int | None = None  # CDR offset of its header stamp (None: no header)
+    sim_time: bool = False  # its stamp is sim time (SIM_TIME_TOPICS)
 
 
 @dataclass
 class _Bag:
-    """One open bag."""
+    """One open bag and what is counted of it."""
 
     file: BagFile
     trial: int | None
+    loss: LossCounter
     tf: TfSynthesizer | None = None  # parameter `tf`: /tf from this bag's states
+    last_ns: int = 0  # the newest log time written
 
     @property
     def path(self) -> Path:
         return self.file.path
 
-    @property
-    def counts(self) -> dict[str, int]:
-        return self.file.counts
 
-
-@dataclass
-class _Trial:
-    """What the recorder knows of one trial of the simulator (split=trial).
-
-    Times are publish (source) times in ns, stamps sim time in ns."""
-
-    trial: int
-    start_source_ns: int | None = None  # its /trial_id: the sim's later messages are of it
-    start_stamp_ns: int | None = None  # trial_start_ns: stamp of its first state
-    first_seen_ns: int | None = None  # earliest publish time of a status of it (start <=)
-    last_seen_ns: int = 0  # latest publish time at which the sim said it was in it
-    bag: _Bag | None = None  # None: refused (or after the refused trial)
-    superseded_at: float | None = None  # monotonic time a later trial became known
-    closed: bool = False
-
-
-@dataclass(slots=True)
-class _Held:
-    """A received message waiting until its trial is certain (split=trial)."""
-
-    topic: str
-    log_ns: int
-    data: bytes
-    source_ns: int
-    trial: int | None  # from its content
-    stamp_ns: int | None  # its sim-time stamp
-    received: float  # monotonic
+_STOP = object()  # the writer thread's end-of-work marker
 
 
 def _import_msg(msgtype: str) -> Any:
@@ -247,16 +202,12 @@ def _import_msg(msgtype: str) -> Any:
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
-def _stamp_ns(data: bytes, offset: int) -> int | None:
-    """The builtin_interfaces/Time at `offset` of a CDR message (offset 8: the first element
-    of a sequence of stamped messages, None if it is empty)."""
-    if len(data) < offset + 8:
-        return None
-    endian = "<" if data[1] == 1 else ">"  # encapsulation CDR_LE / CDR_BE
-    if offset == 8 and struct.unpack_from(endian + "I", data, 4)[0] == 0:
-        return None
-    sec, nanosec = struct.unpack_from(endian + "iI", data, offset)
-    return int(sec) * 1_000_000_000 + int(nanosec)
+def _status_values(data: bytes) -> dict[str, str]:
+    try:
+        msg: Any = typestore().deserialize_cdr(data, STATUS_TYPE)
+    except Exception:
+        return {}
+    return {str(kv.key): str(kv.value) for kv in msg.values}
 
 
 class Recorder(Node):
@@ -269,13 +220,6 @@ class Recorder(Node):
         self._declare("bag_name", f"grasp_{stamp}", "bag directory name (under output)")
         self._declare("split", "session", "'session': one bag; 'trial': one per trial")
         self._declare("qos_depth", 1000, "KEEP_LAST depth of every (reliable) subscription")
-        self._declare(
-            "trial_grace",
-            TRIAL_GRACE_S,
-            "split=trial: s a message may arrive late (the bag of a trial closes that long "
-            "after a later trial became known; a message waits at most that long for a "
-            "possible next trial's announcement)",
-        )
         self._declare(
             "tf",
             True,
@@ -309,17 +253,6 @@ class Recorder(Node):
         self._topics: dict[str, _Topic] = {}
         self._skipped: set[str] = set()  # topics that cannot be recorded (warned once)
         self._bags_written: list[tuple[Path, dict[str, int]]] = []
-        self._session: _Bag | None = None
-        self._trials: dict[int, _Trial] = {}  # trial mode, every trial learnt of
-        self._order: list[int] = []  # their ids, ascending
-        self._held: deque[_Held] = deque()  # trial mode, in arrival order
-        self._grace = float(self._param("trial_grace"))
-        self._started_ns = time.time_ns()  # statuses published before: history, no trial
-        self._late: dict[int, int] = {}  # trial -> messages that came after its bag closed
-        self._starts_told = False  # a /trial/status has told a trial's first stamp
-        self._refused: int | None = None  # the trial whose bag could not be created
-        self._closed = False
-        self._log_clock: Any = self.get_clock()  # a ROSClock: follows use_sim_time
         self._tf = bool(self._param("tf"))
         self._geometry: tuple[float, float] | None = None  # (P, L_L) of the latest status
         self._tf_topic = _Topic(
@@ -331,40 +264,62 @@ class Recorder(Node):
             offered_qos=[],
             recorded=True,
         )
+        self._status_topic = _Topic(
+            name=LOSS_TOPIC,
+            msgtype=STATUS_TYPE,
+            msg_cls=None,
+            msgdef=definition(STATUS_TYPE)[0],
+            rihs01=definition(STATUS_TYPE)[1],
+            offered_qos=[],
+            recorded=True,
+        )
         if self._tf:
             self._skipped.add(TF_TOPIC)  # written by this recorder, not taken from the graph
-        self._now: Callable[[], int] = time.time_ns
-        #: Lockstep flow control (protocol/recorder_gate.py): what this recorder has taken.
-        self._progress_pub = self.create_publisher(KeyValue, PROGRESS_TOPIC, 10)
-        self._full_name = self.get_fully_qualified_name()
-        self._progress = Announcer()
+        self._skipped.add(LOSS_TOPIC)
 
+        # Taking (executor thread): the sim time seen, what to announce.
+        self._sim_now_ns = 0  # the newest sim-time stamp taken
+        self._stamped_in_pass = -1  # the newest sim-time stamp of the current take pass
+        self._stamped_count = 0  # sim-time stamped messages taken in it
+        self._progress_pub = self.create_publisher(KeyValue, PROGRESS_TOPIC, 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self._full_name = self.get_fully_qualified_name()
+        self._own_diagnostics = f"{STATUS_NAME}\0".encode()  # the name in its CDR
+        self._progress = Announcer()
+        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._taken = 0
+
+        # Writing (writer thread only, once started): bags, router, loss counters.
+        self._session: _Bag | None = None
+        self._trial_bags: dict[int, _Bag] = {}
+        self._loss = LossCounter()  # the whole session, for /diagnostics
+        self._router: TrialRouter | None = None
+        self._closed = False
+        self._written = 0
+        self._handled = 0
+        self._loss_values: dict[str, str] = self._loss.values()
         if self.split == "session":
             self._session = self._open_bag(self.output / self.bag_name, None)
         else:
+            self._router = TrialRouter(
+                self._open_trial, self._write_routed, self._close_trial, started_ns=time.time_ns()
+            )
             self.get_logger().info(
                 f"split=trial: one bag per trial, {self.output / self.bag_name}_trial<NNNN>"
             )
+        self._writer_error: BaseException | None = None
+        self._writer = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
 
-        self.add_pre_set_parameters_callback(self._coerce_grace)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._discovery_timer = self.create_timer(DISCOVERY_PERIOD_S, self._discover)
-        self._grace_timer = self.create_timer(0.1, self._close_expired)
+        self._progress_timer = self.create_timer(0.1, self._progress_due)
+        self._diagnostics_timer = self.create_timer(1.0, self._publish_diagnostics)
+        self._writer.start()
         self._discover()
 
     # ------------------------------------------------------------------ parameters
     def _declare(self, name: str, default: Any, description: str) -> None:
         declare_typed(self, name, default, ParameterDescriptor(description=description))
-
-    @staticmethod
-    def _coerce_grace(params: list[Parameter]) -> list[Parameter]:
-        """Pre-set callback: an integer `trial_grace` (e.g. 3) is that many seconds."""
-        return [
-            Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-            if p.name == "trial_grace" and p.type_ == Parameter.Type.INTEGER
-            else p
-            for p in params
-        ]
 
     def _param(self, name: str) -> Any:
         return self.get_parameter(name).value
@@ -384,9 +339,6 @@ class Recorder(Node):
                     successful=False,
                     reason=f"{p.name} is fixed while recording; restart the recorder to change it",
                 )
-        for p in params:
-            if p.name == "trial_grace":
-                self._grace = float(p.value)
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ discovery
@@ -396,7 +348,6 @@ class Recorder(Node):
         return (set(topics) if topics else None), self.split == "trial"
 
     def _discover(self) -> None:
-        self._now = self._clock_now if self._log_clock.ros_time_is_active else time.time_ns
         wanted, need_trial = self._wanted()
         for name, types in self.get_topic_names_and_types():
             if name in self._topics or name in self._skipped:
@@ -421,9 +372,6 @@ class Recorder(Node):
                 if topic.subscription is not None:
                     self.destroy_subscription(topic.subscription)
                 self.get_logger().info(f"stopped recording {name} (not in 'topics')")
-
-    def _clock_now(self) -> int:
-        return int(self._log_clock.now().nanoseconds)
 
     def _subscribe(self, name: str, types: list[str], infos: list[Any], *, recorded: bool) -> None:
         log = self.get_logger()
@@ -472,11 +420,14 @@ class Recorder(Node):
             rihs01=rihs01,
             offered_qos=[to_bag_qos(i.qos_profile) for i in infos],
             recorded=recorded,
-            trial_key=TRIAL_KEYS.get(name) if msgtype == STATUS_TYPE else None,
-            stamp_at=self._stamp_offset(msgtype) if SIM_TIME_TOPICS.fullmatch(name) else None,
+            stamp_at=self._stamp_offset(msgtype),
+            sim_time=SIM_TIME_TOPICS.fullmatch(name) is not None,
         )
         callback: Any = self._make_callback(topic)  # (bytes, MessageInfo): rclpy binds it
-        topic.subscription = self.create_subscription(msg_cls, name, callback, qos, raw=True)
+        events = SubscriptionEventCallbacks(message_lost=self._lost_callback(name))
+        topic.subscription = self.create_subscription(
+            msg_cls, name, callback, qos, raw=True, event_callbacks=events
+        )
         self._topics[name] = topic
         what = "recording" if recorded else "following (for split=trial)"
         log.info(
@@ -501,278 +452,223 @@ class Recorder(Node):
                 return 8
         return None
 
-    # ------------------------------------------------------------------ messages
+    # ------------------------------------------------------------------ taking (executor)
     def _make_callback(self, topic: _Topic) -> Callable[[bytes, Any], None]:
-        record = self._record
-        release = self._release
-
-        announce = topic.name == PROGRESS_SOURCE
-
         def callback(data: bytes, info: Any) -> None:
-            received = time.monotonic()
-            record(topic, data, info["source_timestamp"], received)
-            last = data
-            # Take what else is queued on this subscription now: one executor round trip
-            # per batch instead of per message keeps up with far more than 1 kHz.
-            sub = topic.subscription
-            n = 1
-            try:
-                with sub.handle:
-                    for _ in range(TAKE_BATCH):
-                        taken = sub.handle.take_message(topic.msg_cls, True)
-                        if taken is None:
-                            break
-                        record(topic, taken[0], taken[1]["source_timestamp"], received)
-                        last = taken[0]
-                        n += 1
-            except Exception:  # destroyed meanwhile (topics changed): the next spin skips it
-                pass
-            if announce:
-                self._announce(last, n)
-            release(2 * n + 64)  # write held messages whose trial is now certain
+            self._take_one(topic, data, info["source_timestamp"])
+            self._take_pass()
 
         return callback
 
-    def _announce(self, joint_states: bytes, taken: int) -> None:
-        """Tell a lockstep sim how far this recorder has taken /joint_states (Announcer)."""
-        stamp = _stamp_ns(joint_states, 4)
-        if stamp is not None and self._progress.took(stamp, taken):
+    def _take_one(self, topic: _Topic, data: bytes, source_ns: int) -> None:
+        """Queue one message for the writer thread, with its log time (sim ns); the
+        recorder's own /diagnostics are not recorded (its bags have /recorder/status)."""
+        if topic.name == DIAGNOSTICS_TOPIC and self._own_diagnostics in data:
+            return
+        stamp = stamp_ns(data, topic.stamp_at) if topic.stamp_at is not None else None
+        if stamp is not None and topic.sim_time:
+            if stamp > self._sim_now_ns or stamp < self._progress.taken_ns:
+                self._sim_now_ns = stamp
+            self._stamped_in_pass = max(self._stamped_in_pass, stamp)
+            self._stamped_count += 1
+        log_ns = stamp if stamp is not None else self._sim_now_ns
+        sim_stamp = stamp if topic.sim_time else None
+        self._queue.put(
+            (topic, Message(topic.name, log_ns, data, source_ns, sim_stamp, topic.recorded))
+        )
+        self._taken += 1
+
+    def _take_pass(self) -> int:
+        """Empty every subscription's queue, then announce progress (recorder_gate)."""
+        n = 0
+        for topic in list(self._topics.values()):
+            sub = topic.subscription
+            try:
+                with sub.handle:
+                    while True:
+                        taken = sub.handle.take_message(topic.msg_cls, True)
+                        if taken is None:
+                            break
+                        self._take_one(topic, taken[0], taken[1]["source_timestamp"])
+                        n += 1
+            except Exception:  # destroyed meanwhile (topics changed): the next pass skips it
+                continue
+        if self._stamped_count and self._progress.took(self._stamped_in_pass, self._stamped_count):
+            self._publish_progress()
+        self._stamped_in_pass, self._stamped_count = -1, 0
+        return n
+
+    def _progress_due(self) -> None:
+        """0.1 s timer: announce what was taken but not announced yet."""
+        if self._progress.due():
             self._publish_progress()
 
     def _publish_progress(self) -> None:
         stamp = self._progress.announced()
         self._progress_pub.publish(KeyValue(key=self._full_name, value=str(stamp)))
 
-    def _record(self, topic: _Topic, data: bytes, source_ns: int, received: float) -> None:
-        if self._closed:
+    def _lost_callback(self, topic: str) -> Callable[[Any], None]:
+        return lambda info: self._on_message_lost(topic, info)
+
+    def _on_message_lost(self, topic: str, info: Any) -> None:
+        """The middleware's message-lost event: counted by the writer thread, said now."""
+        count = int(getattr(info, "total_count_change", 0))
+        if count > 0:
+            self.get_logger().warning(f"the middleware lost {count} messages of {topic}")
+            self._queue.put(("lost", topic, count))
+
+    def _publish_diagnostics(self) -> None:
+        """1 Hz: the session's loss per topic on /diagnostics (stamped in sim time)."""
+        values = dict(self._loss_values)  # the writer thread's latest snapshot
+        values["taken"] = str(self._taken)
+        values["written"] = str(self._written)
+        level = DiagnosticStatus.OK if values["complete"] == "true" else DiagnosticStatus.WARN
+        status = DiagnosticStatus(
+            level=level,
+            name=STATUS_NAME,
+            message="no message lost" if level == DiagnosticStatus.OK else "messages lost",
+            hardware_id=self._full_name,
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self._sim_now_ns, 1_000_000_000)
+        self._diag_pub.publish(msg)
+
+    # ------------------------------------------------------------------ writing (thread)
+    def _write_loop(self) -> None:
+        """The writer thread: file and write every queued message, flush due chunks."""
+        get = self._queue.get
+        try:
+            while True:
+                try:
+                    item = get(timeout=WRITER_IDLE_S)
+                except queue.Empty:
+                    self._flush_due()
+                    self._loss_values = self._loss.values()
+                    continue
+                if item is _STOP:
+                    return
+                self._handle(item)
+                self._handled += 1
+                if self._handled % 1000 == 0:
+                    self._loss_values = self._loss.values()
+        except BaseException as exc:  # reported by the main thread (exit status 1)
+            self._writer_error = exc
+            self.stop_requested = True
+
+    def _handle(self, item: Any) -> None:
+        if item[0] == "lost":
+            _, topic, count = item
+            self._loss.lost_by_middleware(topic, count)
+            for bag in self._open_bags():
+                bag.loss.lost_by_middleware(topic, count)
+            self._say_losses(self._open_bags())
             return
-        now = self._now()
+        _, msg = item
         if self._session is not None:
-            if topic.recorded:
-                self._write(self._session, topic.name, now, data)
-            return
-        trial = stamp = None
-        if topic.name == TRIAL_TOPIC and topic.msgtype == TRIAL_TYPE:
-            trial = self._on_trial(data, source_ns)
-        elif topic.trial_key is not None:
-            trial = self._on_status(topic, data, source_ns)
-        elif topic.stamp_at is not None:
-            stamp = _stamp_ns(data, topic.stamp_at)
-        if topic.recorded:
-            self._held.append(_Held(topic.name, now, data, source_ns, trial, stamp, received))
+            if msg.recorded:
+                self._write(self._session, msg)
+        elif self._router is not None:
+            self._router.take(msg)
 
-    def _write(self, bag: _Bag, name: str, log_ns: int, data: bytes) -> None:
-        if name not in bag.file.conns:
-            self._add_connection(bag, self._tf_topic if name == TF_TOPIC else self._topics[name])
-        bag.file.write(name, log_ns, data)
+    def _open_bags(self) -> list[_Bag]:
+        if self._session is not None:
+            return [self._session]
+        return list(self._trial_bags.values())
+
+    def _flush_due(self) -> None:
+        for bag in self._open_bags():
+            bag.file.flush_due()
+
+    def _write(self, bag: _Bag, msg: Message) -> None:
+        name = msg.topic
+        self._write_raw(bag, name, msg.log_ns, msg.data)
+        stamp = msg.stamp_ns
+        bag.loss.took(name, stamp)
+        self._loss.took(name, stamp)
+        if name == STATUS_TOPIC:
+            values = _status_values(msg.data)
+            bag.loss.status(values)
+            self._loss.status(values)
         if bag.tf is not None and name in TF_SOURCES:
-            for tf_log_ns, tf_data in bag.tf.feed(name, data, log_ns):
-                self._write(bag, TF_TOPIC, tf_log_ns, tf_data)
+            for tf_log_ns, tf_data in bag.tf.feed(name, msg.data, msg.log_ns):
+                self._write_raw(bag, TF_TOPIC, tf_log_ns, tf_data)
             self._geometry = bag.tf.geometry or self._geometry
+        if bag.loss.dirty:
+            self._say_losses([bag])
 
-    # ------------------------------------------------------------------ trials
-    def _on_trial(self, data: bytes, source_ns: int) -> int | None:
-        """A /trial_id message: the sim's messages published from now on are of its trial."""
-        try:
-            msg: Any = self._typestore.deserialize_cdr(data, TRIAL_TYPE)
-            trial = int(msg.data)
-        except Exception as exc:  # a malformed message must not stop the recording
-            self.get_logger().error(f"cannot decode {TRIAL_TOPIC}: {exc}")
-            return None
-        self._seen(self._learn(trial), source_ns, start=True)
-        return trial
+    def _write_raw(self, bag: _Bag, name: str, log_ns: int, data: bytes) -> None:
+        if name not in bag.file.conns:
+            special = {TF_TOPIC: self._tf_topic, LOSS_TOPIC: self._status_topic}
+            self._add_connection(bag, special.get(name) or self._topics[name])
+        bag.file.write(name, log_ns, data)
+        bag.last_ns = max(bag.last_ns, log_ns)
+        self._written += 1
 
-    def _on_status(self, topic: _Topic, data: bytes, source_ns: int) -> int | None:
-        """A DiagnosticStatus naming a trial (TRIAL_KEYS); a /trial/status also tells the
-        trial's first stamp and that the sim was in that trial when it was published."""
-        try:
-            msg: Any = self._typestore.deserialize_cdr(data, STATUS_TYPE)
-            values = {str(kv.key): str(kv.value) for kv in msg.values}
-            trial = int(values[topic.trial_key or ""])
-        except Exception:  # no (valid) trial id: filed like an unstamped message
-            return None
-        if trial <= 0:
-            return None
-        live = source_ns >= self._started_ns  # latched history names old trials: no bags
-        if topic.name != STATUS_TOPIC:
-            if live:
-                self._learn(trial)  # e.g. an outcome that came before its trial's /trial_id
-            return trial
-        known = self._learn(trial) if live else self._trials.get(trial)
-        if known is not None:
-            try:
-                first, last = int(values["trial_start_ns"]), int(values["stamp_ns"])
-            except (KeyError, ValueError):
-                first = last = -1
-            if first >= 0:
-                known.start_stamp_ns = first
-                self._starts_told = True
-            # published before the trial's first state: nothing of it was published before
-            self._seen(known, source_ns, start=0 <= last < first)
-        return trial
+    def _say_losses(self, bags: list[_Bag]) -> None:
+        """A loss grew: WARN, and a /recorder/status into the bag concerned."""
+        for bag in bags:
+            if not bag.loss.new_losses():
+                continue
+            lost = bag.loss.lost()
+            detail = ", ".join(f"{t}: {n}" for t, n in sorted(lost.items()))
+            self.get_logger().warning(f"{bag.path.name}: messages lost so far ({detail})")
+            self._write_status(bag)
 
-    def _learn(self, trial: int) -> _Trial:
-        """The trial `trial`, registered and its bag opened if it is new (no bag for the
-        refused trial and later ones: their messages are known, and dropped)."""
-        known = self._trials.get(trial)
-        if known is not None:
-            return known
-        now = time.monotonic()
-        known = _Trial(trial=trial)
-        for other in self._trials.values():
-            if other.trial < trial and other.superseded_at is None:
-                other.superseded_at = now
-            elif other.trial > trial:
-                known.superseded_at = now
-        self._trials[trial] = known
-        bisect.insort(self._order, trial)
-        if self._refused is not None and trial >= self._refused:
-            return known
-        path = self.output / f"{self.bag_name}_trial{trial:04d}"
+    def _write_status(self, bag: _Bag, *, final: bool = False) -> None:
+        values = bag.loss.values(final=final)
+        level = 0 if values["complete"] == "true" else 1  # OK, WARN
+        status = self._typestore.types[STATUS_TYPE](
+            level=level,
+            name=STATUS_NAME,
+            message="no message lost" if level == 0 else "messages lost",
+            hardware_id=self._full_name,
+            values=[
+                self._typestore.types["diagnostic_msgs/msg/KeyValue"](key=k, value=v)
+                for k, v in values.items()
+            ],
+        )
+        data = bytes(self._typestore.serialize_cdr(status, STATUS_TYPE))
+        self._write_raw(bag, LOSS_TOPIC, bag.last_ns, data)
+
+    # ------------------------------------------------------------------ trials (thread)
+    def _open_trial(self, trial: int) -> bool:
+        """Router: open the bag of `trial`; False (and the recorder stops) if refused."""
+        if self.stop_requested and self.exit_status != EXIT_OK:
+            return False
         try:
-            known.bag = self._open_bag(path, trial)
+            self._trial_bags[trial] = self._open_bag(
+                self.output / f"{self.bag_name}_trial{trial:04d}", trial
+            )
         except RecorderExitError as exc:
             self.get_logger().error(f"{exc} (trial {trial}); closing the open bags and stopping")
             self.exit_status = exc.status
-            self._refused = trial  # nothing of this trial or later ones is recorded
             self.stop_requested = True
-        return known
-
-    @staticmethod
-    def _seen(known: _Trial | None, source_ns: int, *, start: bool) -> None:
-        """The sim said at `source_ns` that it was in trial `known` (`start`: and had
-        published nothing of it before)."""
-        if known is None or not source_ns:
-            return
-        if start and (known.start_source_ns is None or source_ns < known.start_source_ns):
-            known.start_source_ns = source_ns
-        if known.first_seen_ns is None or source_ns < known.first_seen_ns:
-            known.first_seen_ns = source_ns
-        known.last_seen_ns = max(known.last_seen_ns, source_ns)
-
-    def _before(self, held: _Held, known: _Trial) -> bool | None:
-        """Whether `held` was published before trial `known` started (None: not known yet).
-        Once the sim has told trial starts (/trial/status), a stamped message is judged by
-        its stamp only: its publish time can precede the trial's /trial_id, delivered
-        first, so it waits for that trial's status. Without statuses, publish times."""
-        if held.stamp_ns is not None and known.start_stamp_ns is not None:
-            return held.stamp_ns < known.start_stamp_ns
-        if held.stamp_ns is not None and self._starts_told:
-            return None
-        source = held.source_ns
-        if not source:
-            return None
-        if known.start_source_ns is not None:
-            return source < known.start_source_ns
-        if known.first_seen_ns is not None and source >= known.first_seen_ns:
             return False
-        previous = self._trials.get(known.trial - 1)
-        if previous is not None and source <= previous.last_seen_ns:
-            return True
-        return None
+        return True
 
-    def _route(self, held: _Held, final: bool) -> int | None:
-        """The trial `held` belongs to, or None while that is not certain (`final`: the best
-        guess instead). Before every known trial: the first one (its bag takes what the
-        latched topics replay of earlier trials)."""
-        order = self._order
-        if not order:
-            return None
-        if held.trial is not None:
-            if held.trial in self._trials:
-                return held.trial
-            if held.trial > order[-1] and not final:
-                return None  # its trial's announcement is still on its way
-            below = bisect.bisect_right(order, held.trial)
-            return order[below - 1] if below else order[0]
-        unknown_later = False
-        for idx in range(len(order) - 1, -1, -1):
-            known = self._trials[order[idx]]
-            before = self._before(held, known)
-            if before is None:
-                unknown_later = True
-            elif not before:  # published in `known` or in a trial after it
-                nxt = order[idx + 1] if idx + 1 < len(order) else None
-                if unknown_later or (nxt is not None and nxt != known.trial + 1):
-                    return known.trial if final else None  # a trial between may be unknown
-                if nxt is None and not 0 < held.source_ns <= known.last_seen_ns:
-                    return known.trial if final else None  # a next trial may have begun
-                return known.trial
-        return order[0] if final or not unknown_later else None
+    def _write_routed(self, trial: int, msg: Message) -> None:
+        self._write(self._trial_bags[trial], msg)
 
-    def _release(self, limit: int | None = None, *, final: bool = False) -> None:
-        """Write the held messages, in arrival order, as long as their trial is certain (or
-        they have waited `trial_grace` s, or `final`); at most `limit` of them."""
-        held = self._held
-        now = time.monotonic()
-        done = 0
-        while held and (limit is None or done < limit):
-            first = held[0]
-            trial = self._route(first, final or now - first.received >= self._grace)
-            if trial is None:
-                return
-            held.popleft()
-            done += 1
-            self._file(first, trial)
-
-    def _file(self, held: _Held, trial: int) -> None:
-        """Write `held` into the bag of `trial` (nothing of a refused trial or later)."""
-        if self._refused is not None and trial >= self._refused:
-            return
-        known = self._trials[trial]
-        bag = known.bag
-        if bag is None or known.closed:
-            bag = self._fallback_bag()
-            if bag is None:
-                return
-            if trial not in self._late:
-                self.get_logger().warning(
-                    f"a {held.topic} message of trial {trial} arrived after that trial's bag "
-                    f"was closed (trial_grace = {self._grace:g} s); writing it to {bag.path.name}"
-                )
-            self._late[trial] = self._late.get(trial, 0) + 1
-        self._write(bag, held.topic, held.log_ns, held.data)
-
-    def _fallback_bag(self) -> _Bag | None:
-        """The latest open trial bag (for a message whose own bag is closed already)."""
-        for trial in reversed(self._order):
-            known = self._trials[trial]
-            if known.bag is not None and not known.closed:
-                return known.bag
-        return None
-
-    def _close_expired(self) -> None:
-        """Timer: write held messages that are due, then close each trial's bag once a later
-        trial has been known for `trial_grace` s and everything received until then is
-        written."""
-        self._release(RELEASE_BATCH)
-        if self._progress.due():  # fewer than PROGRESS_EVERY since the last announcement
-            self._publish_progress()
-        now = time.monotonic()
-        oldest = self._held[0].received if self._held else now
-        for trial in self._order:
-            known = self._trials[trial]
-            if known.closed or known.superseded_at is None or known.bag is None:
-                continue
-            due = known.superseded_at + self._grace
-            if now >= due and oldest >= due:
-                known.closed = True
-                self._close_bag(known.bag)
+    def _close_trial(self, trial: int) -> None:
+        bag = self._trial_bags.pop(trial, None)
+        if bag is not None:
+            self._close_bag(bag)
 
     # ------------------------------------------------------------------ bags
     def _open_bag(self, path: Path, trial: int | None) -> _Bag:
-        custom = {"gripper_sim.split": self.split}
+        custom = {"gripper_sim.split": self.split, "gripper_sim.writer": "recorder"}
         if trial is not None:
             custom["gripper_sim.trial_id"] = str(trial)
         try:
-            bag = _Bag(file=BagFile(path, custom), trial=trial)
+            bag = _Bag(file=BagFile(path, custom), trial=trial, loss=LossCounter(trial=trial))
         except BagExistsError as exc:
             raise RecorderExitError(EXIT_BAD_INPUT, str(exc)) from None
         except BagError as exc:
             raise RecorderExitError(EXIT_WRITE_ERROR, str(exc)) from None
         if self._tf:
             bag.tf = TfSynthesizer(self._geometry)
-        for topic in self._topics.values():
+        for topic in list(self._topics.values()):
             if topic.recorded:
                 self._add_connection(bag, topic)
         self.get_logger().info(f"recording to {path}")
@@ -784,89 +680,69 @@ class Recorder(Node):
         )
 
     def _close_bag(self, bag: _Bag) -> None:
+        """Its loss status and metadata in, then closed (metadata.yaml, MCAP summary)."""
         try:
+            self._write_status(bag, final=True)
+            bag.file.set_custom("gripper_sim.lost", bag.loss.metadata())
+            complete = not bag.loss.lost(final=True)
+            bag.file.set_custom("gripper_sim.complete", "true" if complete else "false")
             bag.file.close()
         except BagError as exc:
             self.get_logger().error(str(exc))
             self.exit_status = self.exit_status or EXIT_WRITE_ERROR
             return
-        total = bag.file.total
-        detail = ", ".join(f"{k}: {v}" for k, v in sorted(bag.counts.items()))
-        self.get_logger().info(f"closed {bag.path}: {total} messages ({detail})")
-        self._bags_written.append((bag.path, dict(bag.counts)))
+        counts = {t: n for t, n in bag.file.counts.items() if t != LOSS_TOPIC}
+        detail = ", ".join(f"{k}: {v}" for k, v in sorted(counts.items()))
+        lost = bag.loss.lost(final=True)
+        said = f"; LOST {lost}" if lost else ""
+        log = self.get_logger()
+        (log.warning if lost else log.info)(
+            f"closed {bag.path}: {sum(counts.values())} messages ({detail}){said}"
+        )
+        self._bags_written.append((bag.path, counts))
 
     def drain(self, max_s: float = 0.5) -> int:
-        """Write every message already received by the middleware; returns how many.
+        """Take every message already received by the middleware; returns how many.
 
         Called after the stop request and before `close()`: the subscriptions' queues are
         emptied until a pass finds nothing (or `max_s` elapses, for publishers that go on).
-        In trial mode they are written by `close()`, which files what is still held.
         """
         total = 0
         deadline = time.monotonic() + max_s
         while time.monotonic() < deadline:
-            got = sum(self._take_all(topic) for topic in list(self._topics.values()))
+            got = self._take_pass()
             total += got
             if got == 0:
                 break
         return total
 
-    def _take_all(self, topic: _Topic) -> int:
-        sub = topic.subscription
-        received = time.monotonic()
-        n = 0
-        try:
-            with sub.handle:
-                while True:
-                    taken = sub.handle.take_message(topic.msg_cls, True)
-                    if taken is None:
-                        return n
-                    self._record(topic, taken[0], taken[1]["source_timestamp"], received)
-                    n += 1
-        except Exception as exc:
-            self.get_logger().warning(f"could not drain {topic.name}: {exc}")
-            return n
-
     def close(self) -> list[tuple[Path, dict[str, int]]]:
-        """Write what is still held (each message to its trial, the best guess where that is
-        not certain), close every open bag (metadata.yaml written); returns (path, counts)
-        of each bag written."""
-        self._release(final=True)
-        for trial in self._order:
-            known = self._trials[trial]
-            if known.bag is not None and not known.closed:
-                known.closed = True
-                self._close_bag(known.bag)
+        """Let the writer thread write everything queued, then close every bag (each
+        message still held filed by the best guess); (path, counts) of each bag written."""
+        if self._closed:
+            return list(self._bags_written)
+        self._closed = True
+        self._queue.put(_STOP)
+        self._writer.join()
+        if self._writer_error is not None:
+            self.get_logger().error(f"recording stopped: {self._writer_error}")
+            self.exit_status = self.exit_status or EXIT_WRITE_ERROR
+        if self._router is not None:
+            router = self._router
+            router.close()
+            if router.late:
+                self.get_logger().warning(
+                    f"{sum(router.late.values())} messages of trials {sorted(router.late)} "
+                    "came after their trial's bag was complete and went into a later bag"
+                )
+            if router.unrouted and self.exit_status == EXIT_OK:
+                self.get_logger().error(
+                    f"{router.unrouted} messages received without any {TRIAL_TOPIC} or "
+                    f"{STATUS_TOPIC} were not written"
+                )
         if self._session is not None:
             self._close_bag(self._session)
             self._session = None
-        if self._late:
-            self.get_logger().warning(
-                f"{sum(self._late.values())} messages of trials {sorted(self._late)} came more "
-                f"than trial_grace = {self._grace:g} s after the next trial's announcement and "
-                "went into a later trial's bag"
-            )
-        held = self._held
-        if held and self.exit_status == EXIT_OK:  # trial mode without any trial
-            self.get_logger().warning(
-                f"no {TRIAL_TOPIC} was received: writing {len(held)} messages "
-                f"to {self.output / self.bag_name}"
-            )
-            try:
-                bag = self._open_bag(self.output / self.bag_name, None)
-            except RecorderExitError as exc:
-                self.get_logger().error(f"{exc}; {len(held)} messages not written")
-                self.exit_status = exc.status
-            else:
-                for h in held:
-                    self._write(bag, h.topic, h.log_ns, h.data)
-                self._close_bag(bag)
-        elif held:
-            self.get_logger().error(
-                f"{len(held)} messages received before the first {TRIAL_TOPIC} were not written"
-            )
-        held.clear()
-        self._closed = True
         return list(self._bags_written)
 
 
@@ -883,7 +759,10 @@ def _install_stop_handlers(flag: dict[str, bool]) -> dict[int, Any]:
 
 
 def main(args: Iterable[str] | None = None) -> int:
-    """Run the recorder until SIGINT/SIGTERM; returns the exit status."""
+    """Run the recorder until SIGINT/SIGTERM; returns the exit status.
+
+    Its own loop rather than spin.run_nodes: the recorder stops by itself when a trial's
+    bag cannot be created (exit 2) and drains the middleware's queues before closing."""
     # rclpy's own handlers would shut the context down at once, before the queued messages
     # are taken and the bags closed. Ours only ask the loop below to stop.
     argv = list(args) if args is not None else None
@@ -929,6 +808,8 @@ def main(args: Iterable[str] | None = None) -> int:
             executor.shutdown(timeout_sec=1.0)
     finally:
         if node is not None:
+            if not node._closed:
+                node.close()
             node.destroy_node()
         try_shutdown()
         for sig, h in old_handlers.items():

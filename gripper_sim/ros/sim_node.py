@@ -49,7 +49,7 @@ from ..protocol import messages as m
 from ..protocol import scene
 from ..protocol import ticks as live
 from ..protocol.parameters import FIELDS, START_FIELDS, differing, inputs_to_values
-from ..protocol.recorder_gate import PROGRESS_TOPIC, STALE_S, RecorderGate, window_error
+from ..protocol.recorder_gate import PROGRESS_TOPIC, RecorderGate, window_error
 from . import msgs as rm
 from .parameters import (
     apply_changes,
@@ -723,10 +723,7 @@ class SimNode(Node):
             values["lockstep_ticks"] = self._lockstep_ticks
             values["resyncs"] = self._resyncs
             values["bad_commands"] = self._bad_commands
-            values["recorders"] = ",".join(
-                f"{name}{' (stale)' if r.stale else ''}"
-                for name, r in self._recorders.recorders.items()
-            )
+            values["recorders"] = ",".join(self._recorders.recorders)
             values["recorder_waits"] = self._recorders.waits
         stats = period_stats(recent, period)
         for key in ("p50_ms", "p99_ms", "max_ms", "late_fraction"):
@@ -791,14 +788,8 @@ class SimNode(Node):
         if cmd is None or self._cmd_used or self._cmd_ns != self._published_ns:
             return
         window_ns = self._recorder_window * self._dt_ns
-        if not self._recorders.may_step(self._clock_ns + self._dt_ns, window_ns, time.monotonic()):
+        if not self._recorders.may_step(self._clock_ns + self._dt_ns, window_ns):
             return
-        for name in self._recorders.newly_stale:
-            self.get_logger().warning(
-                f"recorder {name} has announced nothing for {STALE_S} s while lockstep waited "
-                "for it: no longer waiting for it (killed, or not recording /joint_states?)"
-            )
-        self._recorders.newly_stale.clear()
         if self._paused:
             if self._budget <= 0:
                 return
@@ -822,10 +813,22 @@ class SimNode(Node):
             if self._mode == "lockstep":
                 self._lockstep_try()
 
+    def _recorders_present(self) -> None:
+        """Tell the recorder gate which recorders publish progress now (lock held)."""
+        names = {
+            f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+            for i in self.get_publishers_info_by_topic(PROGRESS_TOPIC)
+        }
+        for name in self._recorders.present(names):
+            self.get_logger().warning(
+                f"recorder {name} left the ROS graph: lockstep no longer waits for it"
+            )
+
     def _republish_if_unanswered(self) -> None:
         with self._lock:
             if self._mode == "lockstep":
-                self._lockstep_try()  # a recorder it waited for may have gone quiet
+                self._recorders_present()
+                self._lockstep_try()  # a recorder it waited for may have left the graph
             # After a trial, lockstep steps only while the controller opens the hand; its
             # first opening command answers the trial's last state, which the command that
             # ended the trial answered already without a step: that state waits again.

@@ -1,5 +1,6 @@
-"""Lockstep flow control (protocol/recorder_gate.py): the sim waits for lagging recorders,
-not for silent ones, and never when the window is 0."""
+"""Lockstep flow control (protocol/recorder_gate.py): the sim waits for lagging recorders
+however long they take, stops waiting only for one that left the ROS graph, and never
+waits when the window is 0."""
 
 from __future__ import annotations
 
@@ -9,7 +10,6 @@ from hypothesis import strategies as st
 from gripper_sim.protocol.recorder_gate import (
     MIN_WINDOW,
     PROGRESS_EVERY,
-    STALE_S,
     Announcer,
     RecorderGate,
     window_error,
@@ -20,18 +20,18 @@ MS = 1_000_000
 
 def test_no_recorder_never_waits() -> None:
     gate = RecorderGate()
-    assert gate.may_step(10_000 * MS, 250 * MS, 0.0)
+    assert gate.may_step(10_000 * MS, 250 * MS)
     assert gate.waits == 0
 
 
 def test_waits_for_a_recorder_beyond_the_window_until_it_catches_up() -> None:
     gate = RecorderGate()
     gate.heard("/recorder", 100 * MS)
-    assert gate.may_step(350 * MS, 250 * MS, 0.0)  # exactly the window behind: fine
-    assert not gate.may_step(351 * MS, 250 * MS, 0.0)
-    assert not gate.may_step(351 * MS, 250 * MS, 1.0)
+    assert gate.may_step(350 * MS, 250 * MS)  # exactly the window behind: fine
+    assert not gate.may_step(351 * MS, 250 * MS)
+    assert not gate.may_step(351 * MS, 250 * MS)
     gate.heard("/recorder", 120 * MS)
-    assert gate.may_step(351 * MS, 250 * MS, 1.5)
+    assert gate.may_step(351 * MS, 250 * MS)
     assert gate.waits == 2
 
 
@@ -39,34 +39,58 @@ def test_the_slowest_recorder_decides() -> None:
     gate = RecorderGate()
     gate.heard("/fast", 1_000 * MS)
     gate.heard("/slow", 10 * MS)
-    assert not gate.may_step(1_001 * MS, 250 * MS, 0.0)
+    assert not gate.may_step(1_001 * MS, 250 * MS)
     gate.heard("/slow", 800 * MS)
-    assert gate.may_step(1_001 * MS, 250 * MS, 0.1)
+    assert gate.may_step(1_001 * MS, 250 * MS)
 
 
-def test_a_silent_recorder_stops_counting_after_stale_s_of_waiting_and_counts_again() -> None:
+def test_a_silent_recorder_is_waited_for_until_it_leaves_the_graph() -> None:
+    """No clock: a recorder starved of CPU for any time is still waited for; once it was
+    in the graph and is no longer (killed, stopped), it is dropped."""
     gate = RecorderGate()
     gate.heard("/recorder", 0)
-    assert not gate.may_step(300 * MS, 250 * MS, 100.0)  # the wait starts now, not at 0 s
-    assert not gate.may_step(300 * MS, 250 * MS, 100.0 + STALE_S)
-    assert gate.may_step(300 * MS, 250 * MS, 100.1 + STALE_S)
-    assert gate.newly_stale == ["/recorder"]
-    assert gate.may_step(5_000 * MS, 250 * MS, 200.0)  # stale: ignored
-    gate.heard("/recorder", 4_000 * MS)  # it speaks again: waited for again
-    assert not gate.may_step(5_000 * MS, 250 * MS, 201.0)
+    assert gate.present(["/recorder", "/other"]) == []
+    for _ in range(1_000):
+        assert not gate.may_step(300 * MS, 250 * MS)
+    assert gate.present(["/recorder"]) == []
+    assert not gate.may_step(300 * MS, 250 * MS)
+    assert gate.present([]) == ["/recorder"]
+    assert gate.may_step(5_000 * MS, 250 * MS)
+    assert gate.recorders == {}
+    gate.heard("/recorder", 4_000 * MS)  # a new recorder of that name: waited for again
+    assert not gate.may_step(5_000 * MS, 250 * MS)
+
+
+def test_a_recorder_heard_before_discovery_is_kept() -> None:
+    """Its announcement can arrive before the graph lists its publisher: not dropped."""
+    gate = RecorderGate()
+    gate.heard("/recorder", 0)
+    assert gate.present([]) == []
+    assert not gate.may_step(300 * MS, 250 * MS)
+    assert gate.present(["/recorder"]) == []
+    assert gate.present([]) == ["/recorder"]
+
+
+def test_announcer_announces_every_progress_every_and_when_time_goes_back() -> None:
+    a = Announcer()
+    assert not a.took(5 * MS, 3)
+    assert a.took(9 * MS, PROGRESS_EVERY - 3)
+    assert a.announced() == 9 * MS and not a.due()
+    assert a.took(1 * MS)  # sim time goes back (a new sim): at once
+    assert a.announced() == 1 * MS
 
 
 def test_window_zero_never_waits() -> None:
     gate = RecorderGate()
     gate.heard("/recorder", 0)
-    assert gate.may_step(10**12, 0, 0.0)
+    assert gate.may_step(10**12, 0)
 
 
 def test_progress_never_goes_back_for_one_recorder() -> None:
     gate = RecorderGate()
     gate.heard("/recorder", 500 * MS)
     gate.heard("/recorder", 100 * MS)  # a repaired old announcement arriving late
-    assert gate.may_step(750 * MS, 250 * MS, 0.0)
+    assert gate.may_step(750 * MS, 250 * MS)
 
 
 @given(
@@ -81,7 +105,7 @@ def test_may_step_iff_every_recorder_is_within_the_window(
     for i, t in enumerate(taken):
         gate.heard(f"/r{i}", t * MS)
     expected = all(t >= next_tick - window for t in taken)
-    assert gate.may_step(next_tick * MS, window * MS, 0.0) == expected
+    assert gate.may_step(next_tick * MS, window * MS) == expected
 
 
 def test_window_error_names_what_is_allowed() -> None:
@@ -102,7 +126,7 @@ def _run(window: int, dt_ns: int, ticks: int, lag: int) -> int:
     published: list[int] = []
     for k in range(ticks):
         stamp = k * dt_ns
-        while not gate.may_step(stamp, window * dt_ns, 0.0):
+        while not gate.may_step(stamp, window * dt_ns):
             held += 1
             if len(published) == 0:
                 raise AssertionError("deadlock")

@@ -31,6 +31,7 @@ HELPERS = Path(__file__).resolve().parents[1] / "ros_helpers"
 FAKE_SIM = HELPERS / "fake_sim.py"
 SET_PARAM = HELPERS / "set_param.py"
 TIMEOUT = 120.0  # s, for anything that waits on discovery or on a process
+STATUS = "/recorder/status"  # the recorder's loss report, one at least in every bag
 
 
 def _env() -> dict[str, str]:
@@ -146,6 +147,13 @@ def check_mcap_readable(bag: Path) -> dict[str, int]:
     return counts
 
 
+def recorder_status(bag: Path) -> dict[str, str]:
+    """The key-values of the last /recorder/status in `bag` (its final loss report)."""
+    statuses = [m for t, _, _, m in read_bag_messages(bag) if t == STATUS]
+    assert statuses, f"no {STATUS} in {bag}"
+    return {kv.key: kv.value for kv in statuses[-1].values}
+
+
 def tree_digest(path: Path) -> dict[str, str]:
     return {
         str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
@@ -201,10 +209,13 @@ def test_signal_closes_bag_cleanly(procs: Procs, tmp_path: Path, sig: int) -> No
     bag = out / "run"
     assert (bag / "metadata.yaml").is_file()
     meta = (bag / "metadata.yaml").read_text()
-    assert f"message_count: {n}" in meta
-    assert bag_topic_counts(bag) == {"/joint_states": n}
+    assert f"message_count: {n + 1}" in meta  # and the recorder's status
+    assert bag_topic_counts(bag) == {"/joint_states": n, STATUS: 1}
     assert joint_seq(bag) == list(range(n))
-    assert check_mcap_readable(bag) == {"/joint_states": n}
+    assert check_mcap_readable(bag) == {"/joint_states": n, STATUS: 1}
+    status = recorder_status(bag)
+    assert (status["complete"], status["lost:/joint_states"]) == ("true", "0"), status
+    assert "gripper_sim.complete: 'true'" in meta, meta
     assert "Traceback" not in procs.stderr(rec)
 
 
@@ -241,7 +252,7 @@ def test_split_per_trial(procs: Procs, tmp_path: Path) -> None:
         assert [int(m.position[0]) for m in joints] == list(range(k * n, (k + 1) * n))
         assert {float(m.velocity[0]) for m in joints} == {float(trial)}  # fake_sim's marker
         assert msgs[0][0] == "/trial_id"  # the bag opens with the trial's id
-        assert check_mcap_readable(bag) == {"/trial_id": 1, "/joint_states": n}
+        assert check_mcap_readable(bag) == {"/trial_id": 1, "/joint_states": n, STATUS: 1}
 
 
 def test_trial_bag_collision_keeps_written_bag(procs: Procs, tmp_path: Path) -> None:
@@ -306,8 +317,7 @@ def test_sigkill_then_bag_recover(
         ("qos_depth:=abc", "qos_depth"),
         ("bag_name:=a/b", "bag_name"),
         ("topics:=[joint_states]", "topics"),
-        ("trial_grace:=-1", "trial_grace"),
-        ("trial_grace:=abc", "trial_grace"),
+        ("tf:=maybe", "tf"),
     ],
 )
 def test_bad_parameter_at_startup(procs: Procs, tmp_path: Path, param: str, name: str) -> None:
@@ -328,15 +338,13 @@ def test_bad_parameter_at_runtime_is_rejected(procs: Procs, tmp_path: Path) -> N
         ["qos_depth", 0],
         ["split", "trial"],
         ["topics", ["no_slash"]],
-        ["trial_grace", -1.0],
         ["qos_depth", 500],
-        ["trial_grace", 3],  # an integer: that many seconds
     ]
     proc = procs.start("set_param", [sys.executable, str(SET_PARAM), "recorder", json.dumps(spec)])
     assert procs.wait(proc) == 0, procs.stderr(proc)
     results = json.loads(procs.stdout(proc).strip().splitlines()[-1])
     by = [(r["name"], r["successful"], r["reason"]) for r in results]
-    assert [ok for _, ok, _ in by] == [False, False, False, False, False, True, True], by
+    assert [ok for _, ok, _ in by] == [False, False, False, False, True], by
     for name, ok, reason in by:
         if not ok:
             assert reason.startswith(name), reason
@@ -344,19 +352,3 @@ def test_bad_parameter_at_runtime_is_rejected(procs: Procs, tmp_path: Path) -> N
     assert "fixed while recording" in by[2][2]
     assert procs.stop(rec, signal.SIGTERM) == 0, procs.stderr(rec)
     assert (out / "run" / "metadata.yaml").is_file()
-
-
-def test_integer_trial_grace_at_startup_is_seconds(procs: Procs, tmp_path: Path) -> None:
-    """`-p trial_grace:=3` (an integer for a double parameter) starts the recorder with 3.0."""
-    from rcl_interfaces.srv import GetParameters
-    from ros_helpers.graph import Probe
-
-    rec = procs.recorder(f"output:={tmp_path / 'bags'}", "split:=trial", "trial_grace:=3")
-    probe = Probe(int(os.environ["ROS_DOMAIN_ID"]), "grace_probe")
-    try:
-        request = GetParameters.Request(names=["trial_grace"])
-        (value,) = probe.call(GetParameters, "/recorder/get_parameters", request).values
-    finally:
-        probe.close()
-    assert (value.type, value.double_value) == (3, 3.0)  # ParameterType.PARAMETER_DOUBLE
-    assert procs.stop(rec, signal.SIGINT) == 0, procs.stderr(rec)

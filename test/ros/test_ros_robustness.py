@@ -32,6 +32,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from ros_helpers.graph import PARAMS, TIMEOUT, NodeProcs, Probe, domain
+from ros_helpers.load import StandardLoad
 from sensor_msgs.msg import JointState
 
 from gripper_sim.bags.tools import read_bag_messages
@@ -120,7 +121,7 @@ def test_fast_trials_land_in_their_own_bags(procs: NodeProcs, tmp_path: Path) ->
     n, ticks = 30, 25
     skip = {3, 8}
     out = tmp_path / "bags"
-    rec = _recorder(procs, out, "trial_grace:=60.0", "qos_depth:=100000")
+    rec = _recorder(procs, out, "qos_depth:=100000")
     argv = [sys.executable, str(HELPERS / "trial_sim.py"), "--trials", str(n)]
     argv += ["--ticks", str(ticks), "--late", "3", "--skip-ids", "3,8", "--early", "5,6,12"]
     argv += ["--status-delay", "0.3"]
@@ -137,7 +138,8 @@ def test_fast_trials_land_in_their_own_bags(procs: NodeProcs, tmp_path: Path) ->
             by_topic.setdefault(topic, []).append(msg)
         where = f"trial {trial}: {sorted((t, len(m)) for t, m in by_topic.items())}"
         assert set(by_topic) <= {
-            "/trial_id", "/trial/status", "/grasp/outcome", "/joint_states", "/contact/state"
+            "/trial_id", "/trial/status", "/grasp/outcome", "/joint_states", "/contact/state",
+            "/recorder/status",
         }, where  # fmt: skip
         states = by_topic.get("/joint_states", [])
         assert [int(m.position[0]) for m in states] == list(range(ticks)), where  # in order
@@ -175,7 +177,7 @@ def _stamp_of(topic: str, msg: Any) -> int | None:
 
 
 def test_lockstep_trials_through_the_nodes_land_in_their_own_bags(
-    procs: NodeProcs, tmp_path: Path
+    procs: NodeProcs, tmp_path: Path, standard_load: StandardLoad
 ) -> None:
     """sim_node (lockstep), grasp_controller and the recorder, grasps back to back: every
     message that says which trial it is of (trial id, sim-time stamp) is in that trial's
