@@ -9,7 +9,13 @@ is counted. Reported per rate: published, recorded, lost, the publisher's elapse
 span of the recorded log times, and recorded / span (msgs/s). The "writer only" row is
 rosbags' Writer alone, in this process, on the same bytes (the ceiling of the disk path).
 
+`--extra` adds fake_sim's pose and markers and records every topic (lost counts all
+topics), `--qos-depth` sets the recorder's depth, `--load` runs the standard load
+(2 x nproc busy processes) beside it, and `--recorder-root DIR` runs the recorder of
+another checkout (e.g. `git worktree add /tmp/old <commit>`) to compare implementations.
+
 Usage: .venv/bin/python bench/bench_recorder.py [--count N] [--rates 1000,5000,0]
+       [--extra] [--qos-depth 10000] [--load] [--recorder-root DIR]
 Runs on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) in a private ROS_DOMAIN_ID.
 """
 
@@ -51,25 +57,27 @@ def _log_span_s(bag: Path) -> float:
     return (max(times) - min(times)) / 1e9 if len(times) > 1 else 0.0
 
 
-def run_once(rate: float, count: int, work: Path) -> dict[str, float | int | str]:
+def run_once(
+    rate: float, count: int, work: Path, args: argparse.Namespace
+) -> dict[str, float | int | str]:
     env = _env()
+    rec_env = dict(env)
+    root = Path(args.recorder_root).resolve() if args.recorder_root else REPO
+    rec_env["PYTHONPATH"] = os.pathsep.join([str(root), env["PYTHONPATH"]])
     out = work / f"rate_{int(rate)}"
     rec_log = (work / f"recorder_{int(rate)}.log").open("wb")
+    params = [f"output:={out}", "bag_name:=bench"]
+    if not args.extra:
+        params.append("topics:=[/joint_states]")
+    if args.qos_depth:
+        params.append(f"qos_depth:={args.qos_depth}")
+    argv = [sys.executable, "-m", "gripper_sim.ros.recorder", "--ros-args"]
+    for param in params:
+        argv += ["-p", param]
     rec = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "gripper_sim.ros.recorder",
-            "--ros-args",
-            "-p",
-            f"output:={out}",
-            "-p",
-            "bag_name:=bench",
-            "-p",
-            "topics:=[/joint_states]",
-        ],
-        cwd=REPO,
-        env=env,
+        argv,
+        cwd=root,
+        env=rec_env,
         stdout=rec_log,
         stderr=subprocess.STDOUT,
     )
@@ -77,6 +85,8 @@ def run_once(rate: float, count: int, work: Path) -> dict[str, float | int | str
         pub_args = [sys.executable, str(FAKE_SIM), "--count", str(count), "--rate", str(rate)]
         if rate == 0:
             pub_args.append("--reuse")
+        elif args.extra:
+            pub_args.append("--extra")
         pub = subprocess.run(
             pub_args, cwd=REPO, env=env, capture_output=True, text=True, timeout=600
         )
@@ -94,9 +104,10 @@ def run_once(rate: float, count: int, work: Path) -> dict[str, float | int | str
     if rc != 0:
         raise RuntimeError(f"recorder exited {rc}; see {rec_log.name}")
     bag = out / "bench"
-    recorded = bag_topic_counts(bag).get("/joint_states", 0)
+    counts = bag_topic_counts(bag)
+    recorded = sum(counts.get(t, 0) for t in report["published"])
     span = _log_span_s(bag)
-    published = int(report["published"]["/joint_states"])
+    published = sum(int(n) for n in report["published"].values())
     return {
         "target": "max" if rate == 0 else f"{int(rate)}",
         "published": published,
@@ -151,14 +162,27 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--count", type=int, default=50_000, help="messages per rate")
     p.add_argument("--rates", default="1000,5000,10000,20000,0", help="Hz; 0 = as fast")
     p.add_argument("--json", action="store_true", help="print the rows as JSON too")
+    p.add_argument("--extra", action="store_true", help="pose and markers too, all topics")
+    p.add_argument("--qos-depth", type=int, default=0, help="recorder qos_depth (0: its own)")
+    p.add_argument("--load", action="store_true", help="the standard load beside it")
+    p.add_argument("--recorder-root", default="", help="checkout whose recorder to run")
     args = p.parse_args(argv)
+    sys.path.insert(0, str(REPO / "test"))
+    from ros_helpers.load import StandardLoad
+
+    load = StandardLoad(None if args.load else 0).start()
     rates = [float(r) for r in args.rates.split(",") if r.strip()]
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench_recorder_") as tmp:
         work = Path(tmp)
         for rate in rates:
             count = min(args.count, int(rate * 10)) if rate else args.count  # <= 10 s a row
-            rows.append(run_once(rate, max(count, 1000), work))
+            try:
+                rows.append(run_once(rate, max(count, 1000), work, args))
+            except BaseException:
+                load.stop()
+                raise
+        load.stop()
         rows.append(writer_only(args.count, work))
     cols = ["target", "published", "recorded", "lost", "pub_elapsed_s", "rec_span_s"]
     cols.append("msgs_per_s")
@@ -166,6 +190,12 @@ def main(argv: list[str] | None = None) -> int:
     print("  ".join(c.rjust(w) for c, w in zip(cols, widths, strict=True)))
     for r in rows:
         print("  ".join(str(r[c]).rjust(w) for c, w in zip(cols, widths, strict=True)))
+    print(
+        f"recorder {args.recorder_root or 'this checkout'}, qos_depth "
+        f"{args.qos_depth or 'default'}, {'all topics' if args.extra else '/joint_states'}, "
+        f"{'standard load (' + str(load.count) + ' busy)' if args.load else 'no added load'}, "
+        f"load average (1 min) {os.getloadavg()[0]:.2f}"
+    )
     if args.json:
         print(json.dumps(rows))
     return 0

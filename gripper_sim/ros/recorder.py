@@ -10,10 +10,12 @@ Parameters (see docs/ROS.md, "Recorder"):
 - `output` (string, `bags`): directory that receives the bags.
 - `bag_name` (string, `grasp_YYYYmmdd_HHMMSS` at start-up): name of the bag directory.
 - `split` (`session` | `trial`): one bag for the whole run, or one bag
-  `<output>/<bag_name>_trial<NNNN>` per trial of the simulator (bags/router.py).
+  `<output>/<bag_name>_trial<NNNN>` per trial of the simulator (bags/router.py); then
+  `<output>/<bag_name>_journal` also holds every message as taken, so that a killed
+  recorder loses no more than in a session bag (removed after a clean exit).
 - `topics` (string array, empty): topics to record; empty records every topic in the graph
   except /rosout and /parameter_events (and hidden topics), re-discovered every 0.5 s.
-- `qos_depth` (integer, 1000): KEEP_LAST depth of every subscription.
+- `qos_depth` (integer, 10000): KEEP_LAST depth of every subscription.
 - `tf` (bool, true): write /tf (tf2_msgs/TFMessage) into every bag, computed from the
   recorded /joint_states, /object/pose and /trial/status (bags/tf_synth.py).
 
@@ -27,7 +29,8 @@ recorded topic.
 One clock: a message's log time is its header stamp (sim time) where it has one, else the
 newest sim-time stamp taken before it (the sim time at which it was taken).
 
-Loss is counted per topic (bags/loss.py: gaps in /joint_states stamps, the middleware's
+Loss is counted per topic (bags/loss.py: gaps in /joint_states stamps, gaps in the
+publication sequence numbers of a topic with one publisher and the middleware's
 message-lost events, the simulator's `published:<topic>` counts), logged at WARN when it
 grows, published on /diagnostics (1 Hz) and written into each bag: a `/recorder/status`
 DiagnosticStatus whenever a loss is found and when the bag closes, and the metadata
@@ -43,6 +46,7 @@ from __future__ import annotations
 import importlib
 import queue
 import re
+import shutil
 import signal
 import sys
 import threading
@@ -115,6 +119,9 @@ DIAGNOSTICS_TOPIC = "/diagnostics"
 SPLIT_MODES = ("session", "trial")
 DISCOVERY_PERIOD_S = 0.5
 MAX_QOS_DEPTH = 1_000_000
+#: Default KEEP_LAST depth: the reader's queue rides out a 10 s stall of the recorder at
+#: 1 kHz (1000 lost 50 of 10,000 states under the standard load, docs/PERFORMANCE.md).
+QOS_DEPTH = 10_000
 WRITER_IDLE_S = 0.1  # the writer thread's wait for work before it flushes a due chunk
 
 #: The recorder's parameters (validated by `validate_parameter`).
@@ -177,6 +184,8 @@ class _Topic:
     subscription: Any = None
     stamp_at: int | None = None  # CDR offset of its header stamp (None: no header)
     sim_time: bool = False  # its stamp is sim time (SIM_TIME_TOPICS)
+    single_writer: bool = False  # one publisher: its sequence numbers show gaps
+    last_seq: int = 0  # publication sequence number of the last message taken
 
 
 @dataclass
@@ -219,7 +228,11 @@ class Recorder(Node):
         self._declare("output", "bags", "directory that receives the bags")
         self._declare("bag_name", f"grasp_{stamp}", "bag directory name (under output)")
         self._declare("split", "session", "'session': one bag; 'trial': one per trial")
-        self._declare("qos_depth", 1000, "KEEP_LAST depth of every (reliable) subscription")
+        self._declare(
+            "qos_depth",
+            QOS_DEPTH,
+            "KEEP_LAST depth of every (reliable) subscription (10000: 10 s at 1 kHz)",
+        )
         self._declare(
             "tf",
             True,
@@ -294,6 +307,7 @@ class Recorder(Node):
         self._trial_bags: dict[int, _Bag] = {}
         self._loss = LossCounter()  # the whole session, for /diagnostics
         self._router: TrialRouter | None = None
+        self._journal: _Bag | None = None  # split=trial: every message as taken
         self._closed = False
         self._written = 0
         self._handled = 0
@@ -304,6 +318,9 @@ class Recorder(Node):
             self._router = TrialRouter(
                 self._open_trial, self._write_routed, self._close_trial, started_ns=time.time_ns()
             )
+            # Messages wait in memory until their trial is certain: the journal has them
+            # on disk from the start, for bag-recover after a kill (removed on a clean exit).
+            self._journal = self._open_bag(self.output / f"{self.bag_name}_journal", None)
             self.get_logger().info(
                 f"split=trial: one bag per trial, {self.output / self.bag_name}_trial<NNNN>"
             )
@@ -422,6 +439,7 @@ class Recorder(Node):
             recorded=recorded,
             stamp_at=self._stamp_offset(msgtype),
             sim_time=SIM_TIME_TOPICS.fullmatch(name) is not None,
+            single_writer=len(infos) == 1,
         )
         callback: Any = self._make_callback(topic)  # (bytes, MessageInfo): rclpy binds it
         events = SubscriptionEventCallbacks(message_lost=self._lost_callback(name))
@@ -455,16 +473,27 @@ class Recorder(Node):
     # ------------------------------------------------------------------ taking (executor)
     def _make_callback(self, topic: _Topic) -> Callable[[bytes, Any], None]:
         def callback(data: bytes, info: Any) -> None:
-            self._take_one(topic, data, info["source_timestamp"])
+            self._take_one(topic, data, info)
             self._take_pass()
 
         return callback
 
-    def _take_one(self, topic: _Topic, data: bytes, source_ns: int) -> None:
+    def _take_one(self, topic: _Topic, data: bytes, info: Any) -> None:
         """Queue one message for the writer thread, with its log time (sim ns); the
         recorder's own /diagnostics are not recorded (its bags have /recorder/status)."""
         if topic.name == DIAGNOSTICS_TOPIC and self._own_diagnostics in data:
             return
+        source_ns = info["source_timestamp"]
+        seq = info.get("publication_sequence_number", 0)
+        if seq and topic.single_writer:  # the writer numbers its samples 1, 2, ...
+            last, topic.last_seq = topic.last_seq, seq
+            if last and seq > last + 1:
+                missed = seq - last - 1
+                self.get_logger().warning(
+                    f"{topic.name}: {missed} messages lost before this one (publication "
+                    f"sequence {last} -> {seq})"
+                )
+                self._queue.put(("lost", topic.name, missed))
         stamp = stamp_ns(data, topic.stamp_at) if topic.stamp_at is not None else None
         if stamp is not None and topic.sim_time:
             if stamp > self._sim_now_ns or stamp < self._progress.taken_ns:
@@ -489,7 +518,7 @@ class Recorder(Node):
                         taken = sub.handle.take_message(topic.msg_cls, True)
                         if taken is None:
                             break
-                        self._take_one(topic, taken[0], taken[1]["source_timestamp"])
+                        self._take_one(topic, taken[0], taken[1])
                         n += 1
             except Exception:  # destroyed meanwhile (topics changed): the next pass skips it
                 continue
@@ -569,6 +598,8 @@ class Recorder(Node):
             if msg.recorded:
                 self._write(self._session, msg)
         elif self._router is not None:
+            if self._journal is not None and msg.recorded:
+                self._write_raw(self._journal, msg.topic, msg.log_ns, msg.data)
             self._router.take(msg)
 
     def _open_bags(self) -> list[_Bag]:
@@ -579,6 +610,8 @@ class Recorder(Node):
     def _flush_due(self) -> None:
         for bag in self._open_bags():
             bag.file.flush_due()
+        if self._journal is not None:
+            self._journal.file.flush_due()
 
     def _write(self, bag: _Bag, msg: Message) -> None:
         name = msg.topic
@@ -743,6 +776,16 @@ class Recorder(Node):
         if self._session is not None:
             self._close_bag(self._session)
             self._session = None
+        if self._journal is not None:
+            journal, self._journal = self._journal, None
+            try:
+                journal.file.close()
+            except BagError as exc:
+                self.get_logger().error(str(exc))
+            if self.exit_status == EXIT_OK:  # every trial bag is closed: not needed
+                shutil.rmtree(journal.path, ignore_errors=True)
+            else:
+                self.get_logger().warning(f"kept {journal.path}: every message as taken")
         return list(self._bags_written)
 
 

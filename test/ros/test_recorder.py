@@ -20,6 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from ros_helpers.bag_clock import stamp_mismatches
+from ros_helpers.load import StandardLoad
 
 from gripper_sim import cli
 from gripper_sim.bags.tools import bag_topic_counts, read_bag_messages
@@ -175,8 +177,11 @@ def make_bag(path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------- tests
-def test_records_every_message_at_1khz(procs: Procs, tmp_path: Path) -> None:
-    """1 kHz JointState + pose + markers + /trial_id, all topics discovered: nothing lost."""
+def test_records_every_message_at_1khz(
+    procs: Procs, tmp_path: Path, standard_load: StandardLoad
+) -> None:
+    """1 kHz JointState + pose + markers + /trial_id, all topics discovered, under the
+    standard load: nothing lost; one clock (log time = header stamp, read with mcap)."""
     n = 3000
     out = tmp_path / "bags"
     rec = procs.recorder(f"output:={out}", "bag_name:=run")
@@ -194,7 +199,35 @@ def test_records_every_message_at_1khz(procs: Procs, tmp_path: Path) -> None:
     trial = [m.data for t, _, _, m in read_bag_messages(bag) if t == "/trial_id"]
     assert trial == [7]
     assert check_mcap_readable(bag) == counts
+    checked, wrong = stamp_mismatches(bag)
+    assert checked >= 2 * n and not wrong, wrong[:5]
     assert "Traceback" not in procs.stderr(rec)
+
+
+def test_real_time_loss_under_standard_load_is_reported_exactly(
+    procs: Procs, tmp_path: Path, standard_load: StandardLoad
+) -> None:
+    """1 kHz for 10 s with the simulator's published:<topic> counts (fake_sim --status):
+    whatever the bag lacks is what its final /recorder/status and metadata say it lost."""
+    n = 10_000
+    out = tmp_path / "bags"
+    rec = procs.recorder(f"output:={out}", "bag_name:=run")
+    report = run_fake_sim(procs, "--count", str(n), "--rate", "1000", "--extra", "--status")
+    assert procs.stop(rec, signal.SIGINT) == 0, procs.stderr(rec)
+
+    bag = out / "run"
+    counts = bag_topic_counts(bag)
+    status = recorder_status(bag)
+    meta = (bag / "metadata.yaml").read_text()
+    missing = {t: p - counts.get(t, 0) for t, p in report["published"].items()}
+    print(f"published {report['published']}, recorded {counts}, status {status}")
+    for topic, lost in missing.items():
+        assert int(status[f"lost:{topic}"]) == lost, (topic, status)
+    complete = all(v == 0 for v in missing.values())
+    assert status["complete"] == ("true" if complete else "false")
+    assert f"gripper_sim.complete: '{str(complete).lower()}'" in meta
+    if not complete:
+        assert "messages lost" in procs.stderr(rec) or "LOST" in procs.stderr(rec)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -307,6 +340,56 @@ def test_sigkill_then_bag_recover(
     seq = joint_seq(recovered)
     assert seq == list(range(count))  # complete chunks: a prefix of what was published
     assert check_mcap_readable(recovered) == {"/joint_states": count}
+
+
+@pytest.mark.parametrize("split", ["session", "trial"])
+def test_sigkill_mid_trial_under_standard_load_loses_at_most_about_a_second(
+    procs: Procs,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: Any,
+    standard_load: StandardLoad,
+    split: str,
+) -> None:
+    """1 kHz for 20 s (small messages: a 1 MiB chunk would take ~7 s), SIGKILL 8 s in:
+    bag-recover restores every message but those of about the last second (chunks reach
+    the file every 0.5 s, bags/writer.py), a prefix of what was published."""
+    n = 20_000
+    out = tmp_path / "bags"
+    rec = procs.recorder(f"output:={out}", "bag_name:=run", f"split:={split}")
+    sim = procs.start(
+        "fake_sim",
+        [sys.executable, str(FAKE_SIM), "--count", str(n), "--rate", "1000", "--trial-ids", "1"],
+    )
+    # fake_sim's first state is stamped when it starts publishing: wait for it in the bag
+    bag = out / ("run" if split == "session" else "run_trial0001")
+    journal = out / "run_journal"
+    mcap_file = (bag / "run.mcap") if split == "session" else (journal / "run_journal.mcap")
+    deadline = time.monotonic() + TIMEOUT
+    while not (mcap_file.exists() and mcap_file.stat().st_size > 4096):
+        assert time.monotonic() < deadline and sim.poll() is None, "nothing reached the file"
+        time.sleep(0.05)
+    time.sleep(8.0)
+    assert sim.poll() is None, "fake_sim ended before the kill"
+    killed_ns = time.time_ns()
+    assert procs.stop(rec, signal.SIGKILL) == -signal.SIGKILL
+    assert procs.wait(sim) == 0
+
+    monkeypatch.setattr(cli, "SUBCOMMANDS", ("bag_recover",))  # only this subcommand
+    src = bag if split == "session" else journal
+    assert cli.main(["bag-recover", str(src), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    recovered = Path(result["output"])
+    seq = joint_seq(recovered)
+    assert seq == list(range(len(seq)))  # a prefix of what was published
+    last = max(
+        int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        for topic, _, _, msg in read_bag_messages(recovered)
+        if topic == "/joint_states"
+    )
+    lost_s = (killed_ns - last) / 1e9  # fake_sim stamps in wall time
+    print(f"split={split}: kept {len(seq)} states, the last {lost_s:.3f} s before the kill lost")
+    assert len(seq) > 1000 and lost_s < 1.5, (len(seq), lost_s)
 
 
 @pytest.mark.parametrize(

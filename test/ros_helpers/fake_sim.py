@@ -7,6 +7,9 @@ as fast as possible with `--rate 0`. With `--trial-ids 1,2` it publishes each id
 before that trial's messages. `--extra` adds /object_pose (PoseStamped, every tick) and
 /markers (MarkerArray, every 33rd tick, ~30 Hz at 1 kHz). `--reuse` republishes one
 JointState object (the benchmark's fastest publisher; no pose, markers or velocity mark).
+`--status` ends each trial with a /trial/status (DiagnosticStatus, latched) carrying the
+simulator's contract keys: trial_id, trial_start_ns, stamp_ns and `published:<topic>`,
+the messages published on each topic in that trial.
 
 It waits until every publisher has `--wait-subs` matched subscriptions, publishes, waits
 until every message is acknowledged (reliable QoS), prints one JSON line
@@ -22,6 +25,7 @@ import sys
 import time
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -51,6 +55,7 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--wait-subs", type=int, default=1, help="subscriptions to wait for")
     p.add_argument("--wait-timeout", type=float, default=60.0)
     p.add_argument("--trial-gap", type=float, default=0.05, help="s between trials")
+    p.add_argument("--status", action="store_true", help="a final /trial/status per trial")
     p.add_argument(
         "--reuse",
         action="store_true",
@@ -85,6 +90,15 @@ def _run(node: Node, args: argparse.Namespace) -> int:
         pubs["/object_pose"] = pose_pub
         pubs["/markers"] = marker_pub
     counts = dict.fromkeys(pubs, 0)
+    status_pub = None
+    if args.status:
+        status_qos = QoSProfile(
+            depth=10,
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        status_pub = node.create_publisher(DiagnosticStatus, "/trial/status", status_qos)
 
     if trial_pub is not None:  # latched: a late recorder still learns the current trial
         trial_pub.publish(UInt32(data=trial_ids[0]))
@@ -113,6 +127,8 @@ def _run(node: Node, args: argparse.Namespace) -> int:
             trial_pub.publish(UInt32(data=trial))
             counts["/trial_id"] += 1
             time.sleep(args.trial_gap)
+        before = dict(counts)
+        first_ns = last_ns = -1
         next_t = time.monotonic()
         for _ in range(args.count):
             if period:
@@ -130,6 +146,8 @@ def _run(node: Node, args: argparse.Namespace) -> int:
                 seq += 1
                 continue
             stamp = node.get_clock().now().to_msg()
+            last_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            first_ns = last_ns if first_ns < 0 else first_ns
             msg = JointState()
             msg.header.stamp = stamp
             msg.header.frame_id = "palm"
@@ -154,6 +172,13 @@ def _run(node: Node, args: argparse.Namespace) -> int:
                     marker_pub.publish(MarkerArray(markers=[marker]))
                     counts["/markers"] += 1
             seq += 1
+        if status_pub is not None:
+            values = {"trial_id": str(trial or 1), "trial_start_ns": str(first_ns)}
+            values["stamp_ns"] = str(last_ns)
+            for topic, n in counts.items():
+                values[f"published:{topic}"] = str(n - before[topic])
+            kvs = [KeyValue(key=k, value=v) for k, v in values.items()]
+            status_pub.publish(DiagnosticStatus(name="fake_sim", message="ended", values=kvs))
     elapsed = time.monotonic() - t_start
     acked = all(p.wait_for_all_acked(Duration(seconds=30)) for p in pubs.values())
     print(json.dumps({"published": counts, "acked": acked, "elapsed": elapsed}), flush=True)
