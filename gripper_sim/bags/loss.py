@@ -5,7 +5,9 @@ Three witnesses, each counted per topic (`LossCounter`):
 - gaps in sim-time stamps of the topics the simulator publishes at every tick
   (GAP_TOPICS), once the tick period is known (`input.dt` of a /trial/status; a
   republished state, same stamp, is no gap);
-- the middleware's own message-lost events (the recorder's subscription event callback);
+- gaps in the publication sequence numbers of a topic with one writer, and the
+  middleware's own message-lost events (the recorder's subscription event callback),
+  counted apart since both can see the same loss;
 - the simulator's `published:<topic>` counts in /trial/status (`published_counts`): what
   it published on each topic in the current trial so far; its last status of a trial is
   final. Absent in bags of older simulators: then only the two others count.
@@ -64,6 +66,7 @@ class TopicLoss:
     topic: str
     recorded: int
     gaps: int
+    seq: int
     dds: int
     published: int | None
 
@@ -71,13 +74,14 @@ class TopicLoss:
     def lost(self) -> int:
         """The largest count any witness gives (the published count only once final)."""
         missing = self.published - self.recorded if self.published is not None else 0
-        return max(self.gaps, self.dds, missing, 0)
+        return max(self.gaps, self.seq, self.dds, missing, 0)
 
 
 @dataclass
 class _Topic:
     recorded: int = 0
     gaps: int = 0
+    seq: int = 0
     dds: int = 0
     last_stamp_ns: int | None = None
 
@@ -119,8 +123,15 @@ class LossCounter:
             t.gaps += missed
             self.dirty = True
 
+    def lost_by_sequence(self, topic: str, count: int) -> None:
+        """`count` more publication sequence numbers of `topic`'s one writer were skipped."""
+        if count > 0:
+            self._of(topic).seq += int(count)
+            self.dirty = True
+
     def lost_by_middleware(self, topic: str, count: int) -> None:
-        """The middleware reported `count` more messages of `topic` lost."""
+        """The middleware reported `count` more messages of `topic` lost (its message-lost
+        event; it may see the same loss as the sequence numbers: the largest counts)."""
         if count > 0:
             self._of(topic).dds += int(count)
             self.dirty = True
@@ -150,7 +161,9 @@ class LossCounter:
     def report(self, *, final: bool = False) -> list[TopicLoss]:
         """Every topic seen, by name (`final`: with the simulator's published counts)."""
         return [
-            TopicLoss(name, t.recorded, t.gaps, t.dds, self._published(name) if final else None)
+            TopicLoss(
+                name, t.recorded, t.gaps, t.seq, t.dds, self._published(name) if final else None
+            )
             for name, t in sorted(self.topics.items())
         ]
 

@@ -10,15 +10,21 @@ the simulator's topics and /tf exactly as the live view serves them
 the simulator receives from the controller (/joint_commands, /grasp/phase,
 /grasp/outcome). /diagnostics (wall-clock statistics) is left to the recorder node.
 
-With `split` = trial, a /trial_id opens the next trial's bag; the previous one stays open
-for the controller's late messages of it (its /grasp/outcome, /grasp/phase by their
-trial ids, /joint_commands by stamp) until its outcome is written or the trial after the
-next begins.
+With `split` = trial, a /trial_id opens the next trial's bag; a trial's bag stays open
+for the controller's late messages of it (its /grasp/outcome, /grasp/phase by their trial
+ids, /joint_commands by stamp) until its outcome is written into it, however many trials
+begin meanwhile, and is closed then: never on a clock. Bags without an outcome (a trial
+reset before its grasp ended) are closed with the recording.
+
+A killed sim_node loses at most about 0.5 s of its bags: bags/writer.py closes a chunk at
+1 MiB or 0.5 s, checked on every write and, while the sim is idle, by a flusher thread
+every 0.1 s (a lock keeps it and the sim's writes apart).
 """
 
 from __future__ import annotations
 
 import struct
+import threading
 from datetime import datetime
 from pathlib import Path
 
@@ -74,7 +80,9 @@ class SimRecording:
         self.written: list[tuple[Path, dict[str, int]]] = []
         self._errors: list[str] = []
         self._current: _Open | None = None
-        self._previous: _Open | None = None
+        self._waiting: dict[int, _Open] = {}  # earlier trials whose outcome is not in yet
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
         if split == "session":
             self._current = _Open(None, 0, self._open(self.output / bag_name, None))
         else:
@@ -86,6 +94,19 @@ class SimRecording:
                     f"{taken[0]} exists already (bags are never overwritten): choose another "
                     "name or output directory",
                 )
+        self._flusher = threading.Thread(target=self._flush_loop, name="bag-flush", daemon=True)
+        self._flusher.start()
+
+    def _flush_loop(self) -> None:
+        """Hand due chunks to the OS while the sim is idle (bags/writer.py)."""
+        while not self._stop.wait(0.1):
+            with self._lock:
+                for opened in self._opened():
+                    if not opened.bag.closed:
+                        opened.bag.flush_due()
+
+    def _opened(self) -> list[_Open]:
+        return [o for o in (*self._waiting.values(), self._current) if o is not None]
 
     def _open(self, path: Path, trial: int | None) -> BagFile:
         custom = {"gripper_sim.split": self.split, "gripper_sim.writer": "sim_node"}
@@ -99,6 +120,10 @@ class SimRecording:
     # ------------------------------------------------------------------ sink
     def log(self, topic: str, typename: str, data: bytes, log_ns: int) -> None:
         """Write one message (CDR `data`, sim time `log_ns`) into the bag it belongs to."""
+        with self._lock:
+            self._log(topic, typename, data, log_ns)
+
+    def _log(self, topic: str, typename: str, data: bytes, log_ns: int) -> None:
         if topic == m.TRIAL_ID and self.split == "trial":
             self._new_trial(struct.unpack_from("<I", data, 4)[0], log_ns)
         target = self._target(topic, data)
@@ -109,33 +134,39 @@ class SimRecording:
             qos = self._qos.get(topic)
             bag.add(topic, typename, [qos] if qos is not None else None)
         bag.write(topic, log_ns, data)
-        if target is self._previous and topic == m.GRASP_OUTCOME:
+        if topic == m.GRASP_OUTCOME:
             target.outcome = True
-            self._close(target)
-            self._previous = None
+            if target is not self._current and target.trial is not None:
+                self._waiting.pop(target.trial, None)
+                self._close(target)
 
     def _new_trial(self, trial: int, start_ns: int) -> None:
-        if self._previous is not None:
-            self._close(self._previous)
-        self._previous = self._current
-        if self._previous is not None and self._previous.outcome:
-            self._close(self._previous)
-            self._previous = None
+        previous = self._current
+        if previous is not None and previous.trial is not None:
+            if previous.outcome:
+                self._close(previous)
+            else:
+                self._waiting[previous.trial] = previous  # its outcome may still come
         path = trial_bag_path(self.output, self.bag_name, trial)
         self._current = _Open(trial, start_ns, self._open(path, trial))
 
     def _target(self, topic: str, data: bytes) -> _Open | None:
-        current, previous = self._current, self._previous
-        if previous is not None:
+        """The open bag of the message's trial: by trial id (controller topics), by stamp
+        (/joint_commands), else the current trial's."""
+        current = self._current
+        if self._waiting:
             key = TRIAL_KEYS.get(topic)
-            if key is not None and _trial_of(data, key) == previous.trial:
-                return previous
-            if topic == m.JOINT_COMMANDS and current is not None:
+            if key is not None:
+                trial = _trial_of(data, key)
+                if trial is not None and trial in self._waiting:
+                    return self._waiting[trial]
+            elif topic == m.JOINT_COMMANDS and current is not None:
                 (sec, nanosec) = struct.unpack_from("<iI", data, 4)
-                if sec * 1_000_000_000 + nanosec < current.start_ns:
-                    return previous
-        if current is not None and topic == m.GRASP_OUTCOME:
-            current.outcome = True
+                stamp = sec * 1_000_000_000 + nanosec
+                if stamp < current.start_ns:
+                    earlier = [o for o in self._waiting.values() if o.start_ns <= stamp]
+                    if earlier:
+                        return max(earlier, key=lambda o: o.start_ns)
         return current
 
     # ------------------------------------------------------------------ end
@@ -153,10 +184,13 @@ class SimRecording:
     def close(self) -> list[tuple[Path, dict[str, int]]]:
         """Close every open bag (metadata.yaml written); (path, counts) of each bag;
         BagError naming every bag that could not be closed."""
-        for opened in (self._previous, self._current):
-            if opened is not None:
+        self._stop.set()
+        self._flusher.join()
+        with self._lock:
+            for opened in self._opened():
                 self._close(opened)
-        self._previous = self._current = None
+            self._waiting.clear()
+            self._current = None
         if self._errors:
             raise BagError("; ".join(self._errors))
         return sorted(self.written)

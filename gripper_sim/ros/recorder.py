@@ -16,6 +16,8 @@ Parameters (see docs/ROS.md, "Recorder"):
 - `topics` (string array, empty): topics to record; empty records every topic in the graph
   except /rosout and /parameter_events (and hidden topics), re-discovered every 0.5 s.
 - `qos_depth` (integer, 10000): KEEP_LAST depth of every subscription.
+- `realtime_priority` (integer, 40): SCHED_FIFO priority of the taking thread and of the
+  middleware's threads (0: normal scheduling).
 - `tf` (bool, true): write /tf (tf2_msgs/TFMessage) into every bag, computed from the
   recorded /joint_states, /object/pose and /trial/status (bags/tf_synth.py).
 
@@ -84,6 +86,7 @@ from ..bags.tf_synth import SOURCE_TOPICS as TF_SOURCES
 from ..bags.tf_synth import TfSynthesizer
 from ..bags.writer import BagError, BagExistsError, BagFile, definition, to_bag_qos, typestore
 from ..errors import GripperSimError, InputError
+from ..live.pacing import middleware_threads, set_priority
 from ..protocol.recorder_gate import PROGRESS_TOPIC, Announcer
 from ..protocol.scene import TF_TOPIC, TF_TYPE
 from .spin import check_overrides, declare_typed, parameter_error_line, remember_arguments
@@ -122,10 +125,11 @@ MAX_QOS_DEPTH = 1_000_000
 #: Default KEEP_LAST depth: the reader's queue rides out a 10 s stall of the recorder at
 #: 1 kHz (1000 lost 50 of 10,000 states under the standard load, docs/PERFORMANCE.md).
 QOS_DEPTH = 10_000
+REALTIME_PRIORITY = 40
 WRITER_IDLE_S = 0.1  # the writer thread's wait for work before it flushes a due chunk
 
 #: The recorder's parameters (validated by `validate_parameter`).
-PARAMETERS = ("output", "bag_name", "split", "qos_depth", "tf", "topics")
+PARAMETERS = ("output", "bag_name", "split", "qos_depth", "realtime_priority", "tf", "topics")
 
 EXIT_OK = 0
 EXIT_WRITE_ERROR = 1
@@ -161,6 +165,9 @@ def validate_parameter(name: str, value: Any) -> str | None:
             return "must be an integer"
         if not 1 <= value <= MAX_QOS_DEPTH:
             return f"must be an integer in [1, {MAX_QOS_DEPTH}]"
+    elif name == "realtime_priority":
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 98:
+            return "must be an integer in [0, 98] (0: normal scheduling)"
     elif name == "topics":
         if not isinstance(value, list | tuple) or not all(isinstance(t, str) for t in value):
             return "must be a list of topic names"
@@ -232,6 +239,13 @@ class Recorder(Node):
             "qos_depth",
             QOS_DEPTH,
             "KEEP_LAST depth of every (reliable) subscription (10000: 10 s at 1 kHz)",
+        )
+        self._declare(
+            "realtime_priority",
+            REALTIME_PRIORITY,
+            "SCHED_FIFO priority of the thread that takes messages and of the middleware's "
+            "threads (0: normal scheduling); below sim_node's (50), above every normal "
+            "process, so a busy machine cannot starve the taking",
         )
         self._declare(
             "tf",
@@ -351,7 +365,8 @@ class Recorder(Node):
                 return SetParametersResult(
                     successful=False, reason=f"{p.name} = {p.value!r}: {reason}"
                 )
-            if p.name in ("output", "bag_name", "split", "tf") and value != self._param(p.name):
+            fixed = ("output", "bag_name", "split", "tf", "realtime_priority")
+            if p.name in fixed and value != self._param(p.name):
                 return SetParametersResult(
                     successful=False,
                     reason=f"{p.name} is fixed while recording; restart the recorder to change it",
@@ -470,6 +485,25 @@ class Recorder(Node):
                 return 8
         return None
 
+    def take_with_priority(self) -> None:
+        """In the executor's thread: SCHED_FIFO `realtime_priority` for it and for the
+        middleware's threads (the writer thread keeps normal scheduling); a warning if
+        that is not permitted."""
+        priority = int(self._param("realtime_priority"))
+        if priority <= 0:
+            return
+        try:
+            for tid in (0, *middleware_threads()):
+                set_priority(tid, priority)
+        except OSError as exc:
+            self.get_logger().warning(
+                f"realtime_priority: SCHED_FIFO {priority} refused ({exc.strerror}); taking "
+                "keeps normal scheduling (give the process CAP_SYS_NICE or an rtprio limit, "
+                "or set realtime_priority:=0)"
+            )
+            return
+        self.get_logger().info(f"taking thread and middleware threads: SCHED_FIFO {priority}")
+
     # ------------------------------------------------------------------ taking (executor)
     def _make_callback(self, topic: _Topic) -> Callable[[bytes, Any], None]:
         def callback(data: bytes, info: Any) -> None:
@@ -493,7 +527,7 @@ class Recorder(Node):
                     f"{topic.name}: {missed} messages lost before this one (publication "
                     f"sequence {last} -> {seq})"
                 )
-                self._queue.put(("lost", topic.name, missed))
+                self._queue.put(("seq", topic.name, missed))
         stamp = stamp_ns(data, topic.stamp_at) if topic.stamp_at is not None else None
         if stamp is not None and topic.sim_time:
             if stamp > self._sim_now_ns or stamp < self._progress.taken_ns:
@@ -586,11 +620,13 @@ class Recorder(Node):
             self.stop_requested = True
 
     def _handle(self, item: Any) -> None:
-        if item[0] == "lost":
-            _, topic, count = item
-            self._loss.lost_by_middleware(topic, count)
-            for bag in self._open_bags():
-                bag.loss.lost_by_middleware(topic, count)
+        if item[0] in ("lost", "seq"):
+            kind, topic, count = item
+            for loss in (self._loss, *(bag.loss for bag in self._open_bags())):
+                if kind == "seq":
+                    loss.lost_by_sequence(topic, count)
+                else:
+                    loss.lost_by_middleware(topic, count)
             self._say_losses(self._open_bags())
             return
         _, msg = item
@@ -833,6 +869,7 @@ def main(args: Iterable[str] | None = None) -> int:
             return EXIT_BAD_INPUT
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        node.take_with_priority()
         try:
             while not flag["stop"] and not node.stop_requested:
                 executor.spin_once(timeout_sec=0.1)

@@ -18,7 +18,9 @@ from typing import Any
 import numpy as np
 import pytest
 from foxglove_checks import Bag, FrameTree, ns_of, read_bag, stamped_frames
+from ros_helpers.bag_clock import stamp_mismatches
 from ros_helpers.graph import TIMEOUT, NodeProcs, Probe, domain
+from ros_helpers.load import StandardLoad
 
 from gripper_sim.bags.recording import SimRecording, trial_bag_path
 from gripper_sim.errors import InputError
@@ -69,6 +71,25 @@ def test_late_controller_messages_go_to_their_own_trial(tmp_path: Path) -> None:
     assert all((p / "metadata.yaml").is_file() for p in written)
 
 
+def test_a_trials_bag_waits_for_its_outcome_however_many_trials_begin(tmp_path: Path) -> None:
+    """No bag is closed before its outcome is in it (an outcome three trials late still
+    lands in its own trial's bag); a bag whose outcome is in closes at once."""
+    rec = SimRecording(tmp_path, "run", "trial")
+    js = "sensor_msgs/msg/JointState"
+    for k in (1, 2, 3, 4):
+        rec.log(m.TRIAL_ID, UINT32, _uint32(k), k * 1_000)
+        rec.log(m.JOINT_COMMANDS, js, m.joint_command_cdr((0, k * 1_000), [1.0] * 4), k * 1_000)
+    rec.log(m.JOINT_COMMANDS, js, m.joint_command_cdr((0, 2_500), [1.0] * 4), 4_100)  # trial 2
+    rec.log(m.GRASP_OUTCOME, STATUS, _status("trial_id", 1), 4_200)
+    assert [p.name for p, _ in rec.written] == ["run_trial0001"]  # closed on its outcome
+    rec.log(m.GRASP_OUTCOME, STATUS, _status("trial_id", 3), 4_300)
+    written = dict(rec.close())
+    one, two, three, four = (trial_bag_path(tmp_path, "run", k) for k in (1, 2, 3, 4))
+    assert written[one][m.GRASP_OUTCOME] == 1 and written[three][m.GRASP_OUTCOME] == 1
+    assert written[two] == {m.TRIAL_ID: 1, m.JOINT_COMMANDS: 2}
+    assert m.GRASP_OUTCOME not in written[four]
+
+
 def test_existing_bags_are_refused_before_anything_is_written(tmp_path: Path) -> None:
     trial_bag_path(tmp_path, "run", 7).mkdir(parents=True)
     with pytest.raises(InputError, match=r"record_bag_name.*exists already"):
@@ -87,6 +108,7 @@ class Recorded:
     results: list[GraspResult]
     bags: dict[int, Bag]
     log: str
+    paths: dict[int, Path]
 
 
 @pytest.fixture(scope="module")
@@ -96,6 +118,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Recorded]:
     procs = NodeProcs(tmp, dom)
     probe = Probe(dom, "sim_recording_probe")
     out = tmp / "bags"
+    load = StandardLoad().start()  # the recording must not depend on how busy it is
     try:
         sim = procs.node(
             "sim_node",
@@ -112,9 +135,11 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Recorded]:
         results = [client.grasp_at(x, y, timeout=TIMEOUT) for x, y in STARTS]
         probe.spin_for(1.0)
         assert procs.stop(sim, signal.SIGTERM) == 0, procs.output(sim)
-        bags = {r.trial_id: read_bag(trial_bag_path(out, "own", r.trial_id)) for r in results}
-        yield Recorded(results, bags, procs.output(sim))
+        paths = {r.trial_id: trial_bag_path(out, "own", r.trial_id) for r in results}
+        bags = {trial: read_bag(path) for trial, path in paths.items()}
+        yield Recorded(results, bags, procs.output(sim), paths)
     finally:
+        load.stop()
         procs.close()
         probe.close()
 
@@ -162,3 +187,12 @@ def test_own_bags_are_foxglove_scenes(recorded: Recorded) -> None:
         assert not unresolved, unresolved[:3]
         assert len(bag.messages["/hand/markers"]) == 1
     assert "closed" in recorded.log
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_own_bags_have_one_clock(recorded: Recorded) -> None:
+    """Read with `mcap`: every stamped message's log time is its header stamp."""
+    for path in recorded.paths.values():
+        checked, wrong = stamp_mismatches(path)
+        assert checked > 1_000 and not wrong, wrong[:5]
