@@ -17,7 +17,7 @@ Parameters (see docs/ROS.md, "Recorder"):
   except /rosout and /parameter_events (and hidden topics), re-discovered every 0.5 s.
 - `qos_depth` (integer, 10000): KEEP_LAST depth of every subscription.
 - `realtime_priority` (integer, 40): SCHED_FIFO priority of the taking thread and of the
-  middleware's threads (0: normal scheduling).
+  middleware's threads, the writer thread then SCHED_FIFO 1 (0: normal scheduling).
 - `tf` (bool, true): write /tf (tf2_msgs/TFMessage) into every bag, computed from the
   recorded /joint_states, /object/pose and /trial/status (bags/tf_synth.py).
 
@@ -45,6 +45,7 @@ cannot be written.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import queue
 import re
@@ -126,6 +127,7 @@ MAX_QOS_DEPTH = 1_000_000
 #: 1 kHz (1000 lost 50 of 10,000 states under the standard load, docs/PERFORMANCE.md).
 QOS_DEPTH = 10_000
 REALTIME_PRIORITY = 40
+WRITER_PRIORITY = 1  # SCHED_FIFO of the writer thread when realtime_priority > 0
 WRITER_IDLE_S = 0.1  # the writer thread's wait for work before it flushes a due chunk
 
 #: The recorder's parameters (validated by `validate_parameter`).
@@ -487,8 +489,8 @@ class Recorder(Node):
 
     def take_with_priority(self) -> None:
         """In the executor's thread: SCHED_FIFO `realtime_priority` for it and for the
-        middleware's threads (the writer thread keeps normal scheduling); a warning if
-        that is not permitted."""
+        middleware's threads (the writer thread runs SCHED_FIFO 1: below them, above every
+        normal process); a warning if that is not permitted."""
         priority = int(self._param("realtime_priority"))
         if priority <= 0:
             return
@@ -601,6 +603,10 @@ class Recorder(Node):
     def _write_loop(self) -> None:
         """The writer thread: file and write every queued message, flush due chunks."""
         get = self._queue.get
+        if int(self._param("realtime_priority")) > 0:
+            # the lowest real-time priority: above every normal process, below taking
+            with contextlib.suppress(OSError):  # take_with_priority warns
+                set_priority(0, WRITER_PRIORITY)
         try:
             while True:
                 try:
