@@ -44,37 +44,59 @@ def _values(msg: Any) -> dict[str, str]:
     return {kv.key: kv.value for kv in msg.values}
 
 
+def _messages(bag: Path, topics: set[str]) -> Any:
+    """(topic, CDR bytes) of `topics` in a bag, read with `mcap` (no decoding of the rest)."""
+    from mcap.reader import make_reader
+
+    for path in sorted(bag.glob("*.mcap")):
+        with path.open("rb") as f:
+            for _, channel, message in make_reader(f).iter_messages(topics=sorted(topics)):
+                yield channel.topic, message.data
+
+
 def analyse(bags: list[Path], mode: str) -> dict[str, dict[str, Any]]:
     """Per topic: published (or None), recorded, lost (or None), reported."""
-    from gripper_sim.bags.loss import published_counts
-    from gripper_sim.bags.tools import read_bag_messages
+    import yaml
 
+    from gripper_sim.bags.loss import published_counts
+    from gripper_sim.bags.router import stamp_ns
+    from gripper_sim.bags.writer import typestore
+
+    store = typestore()
     recorded: dict[str, int] = {}
     reported: dict[str, int] = {}
     stamps: set[int] = set()
     finals: dict[str, dict[str, int]] = {}  # trial -> its latest published counts
     spans: dict[str, tuple[int, int]] = {}  # trial -> (trial_start_ns, last stamp_ns)
     for bag in bags:
+        meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        for entry in meta["topics_with_message_count"]:
+            topic = entry["topic_metadata"]["name"]
+            if topic != "/recorder/status":
+                recorded[topic] = recorded.get(topic, 0) + int(entry["message_count"])
         last_status: dict[str, str] = {}
-        for topic, _, _, msg in read_bag_messages(bag):
-            if topic == "/recorder/status":
-                last_status = _values(msg)
-                continue
-            recorded[topic] = recorded.get(topic, 0) + 1
+        wanted = {"/recorder/status", "/trial/status", "/joint_states"}
+        for topic, data in _messages(bag, wanted):
             if topic == "/joint_states":
-                stamps.add(int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec))
-            elif topic == "/trial/status":
-                v = _values(msg)
-                counts = published_counts(v)
-                if counts:
-                    finals[v["trial_id"]] = counts
-                try:
-                    first, last = int(v["trial_start_ns"]), int(v["stamp_ns"])
-                except (KeyError, ValueError):
-                    continue
-                if first >= 0 and last >= first:
-                    old = spans.get(v["trial_id"], (first, last))
-                    spans[v["trial_id"]] = (first, max(last, old[1]))
+                stamp = stamp_ns(data, 4)
+                if stamp is not None:
+                    stamps.add(stamp)
+                continue
+            msg = store.deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticStatus")
+            v = _values(msg)
+            if topic == "/recorder/status":
+                last_status = v
+                continue
+            counts = published_counts(v)
+            if counts:
+                finals[v["trial_id"]] = counts
+            try:
+                first, last = int(v["trial_start_ns"]), int(v["stamp_ns"])
+            except (KeyError, ValueError):
+                continue
+            if first >= 0 and last >= first:
+                old = spans.get(v["trial_id"], (first, last))
+                spans[v["trial_id"]] = (first, max(last, old[1]))
         for key, value in last_status.items():
             if key.startswith("lost:"):
                 reported[key[5:]] = reported.get(key[5:], 0) + int(value)
@@ -107,6 +129,14 @@ def analyse(bags: list[Path], mode: str) -> dict[str, dict[str, Any]]:
             "reported": reported.get(topic, 0),
         }
     return out
+
+
+def print_table(table: dict[str, dict[str, Any]]) -> None:
+    print(f"  {'topic':<28} {'published':>10} {'recorded':>10} {'lost':>6} {'reported':>9}")
+    for topic, row in table.items():
+        pub = "?" if row["published"] is None else str(row["published"])
+        lost = "?" if row["lost"] is None else str(row["lost"])
+        print(f"  {topic:<28} {pub:>10} {row['recorded']:>10} {lost:>6} {row['reported']:>9}")
 
 
 def run(mode: str, load: bool, args: argparse.Namespace) -> None:
@@ -165,11 +195,9 @@ def run(mode: str, load: bool, args: argparse.Namespace) -> None:
         f"{grasps} grasps in {span:.1f} s after the warm-up, {len(bags)} bag(s), "
         f"load average (1 min) {loadavg:.2f} on {os.cpu_count()} CPUs"
     )
-    print(f"  {'topic':<28} {'published':>10} {'recorded':>10} {'lost':>6} {'reported':>9}")
-    for topic, row in table.items():
-        pub = "?" if row["published"] is None else str(row["published"])
-        lost = "?" if row["lost"] is None else str(row["lost"])
-        print(f"  {topic:<28} {pub:>10} {row['recorded']:>10} {lost:>6} {row['reported']:>9}")
+    print_table(table)
+    size = sum(f.stat().st_size for b in bags for f in b.glob("*.mcap"))
+    print(f"  bag size {size / 1e6:.1f} MB")
     if mode == "lockstep":
         outcomes = sum(row["recorded"] for t, row in table.items() if t == "/grasp/outcome")
         print(f"  trial bags: {len(bags)}, /grasp/outcome messages in them: {outcomes}")
