@@ -4,14 +4,14 @@ than its DDS queues can hold.
 A recorder node takes messages from DDS, whose readers keep the last `qos_depth` samples
 of a topic. Lockstep can outrun it, and once its lag passes the depth the oldest messages
 are overwritten: lost from the bag. So every recorder announces, on PROGRESS_TOPIC, a
-sim-time stamp S meaning "I have taken every message of every topic I record that was
-stamped S or earlier and had reached me": it announces only right after a pass that took
-every one of its subscriptions' queues empty, with S the newest sim-time stamp taken on
-any recorded topic (every PROGRESS_EVERY stamped messages, and at the latest 0.1 s after
-taking one). sim_node in lockstep steps a tick only while every recorder it knows is at
-most `recorder_window` ticks behind. A window of at least MIN_WINDOW (twice
-PROGRESS_EVERY) ticks cannot stall: the recorder announces again before the sim has to
-wait for it.
+sim-time stamp S meaning "I have taken, and my writer has handled, every message of the
+topics I record stamped S or earlier": its writer thread announces the newest sim-time
+stamp it has handled (every PROGRESS_EVERY stamped messages, and when it runs out of work),
+and its taking, which empties every subscription's queue on each callback, is ahead of
+that. sim_node in lockstep steps a tick only while every recorder it knows is at most
+`recorder_window` ticks behind, so neither the DDS queues nor the recorder's own queue grow
+past the window. A window of at least MIN_WINDOW (twice PROGRESS_EVERY) ticks cannot
+stall: the recorder announces again before the sim has to wait for it.
 
 No clock decides anything here: a recorder is waited for from its first announcement until
 it leaves the ROS graph (the sim tells `present` which recorders publish PROGRESS_TOPIC;

@@ -24,9 +24,10 @@ Parameters (see docs/ROS.md, "Recorder"):
 Two threads. The executor's callbacks only take messages from the middleware (every
 subscription's queue, emptied on each callback) and queue them; a writer thread files and
 writes them. So the DDS queues are emptied as fast as messages come, whatever writing
-costs, and lockstep flow control (protocol/recorder_gate.py) is announced on
-/_recorder_progress right after such a pass: the newest sim-time stamp taken on any
-recorded topic.
+costs. Lockstep flow control (protocol/recorder_gate.py) is announced by the writer
+thread on /_recorder_progress: the newest sim-time stamp it has handled, so a lockstep sim
+never gets more than `recorder_window` ticks ahead of the writing (the in-process queue
+stays short, and the DDS queues, emptied first, shorter still).
 
 One clock: a message's log time is its header stamp (sim time) where it has one, else the
 newest sim-time stamp taken before it (the sim time at which it was taken).
@@ -129,6 +130,7 @@ QOS_DEPTH = 10_000
 REALTIME_PRIORITY = 40
 WRITER_PRIORITY = 1  # SCHED_FIFO of the writer thread when realtime_priority > 0
 WRITER_IDLE_S = 0.1  # the writer thread's wait for work before it flushes a due chunk
+NEW_SIM_BACK_NS = 1_000_000_000  # sim time going back by more: a new simulator
 
 #: The recorder's parameters (validated by `validate_parameter`).
 PARAMETERS = ("output", "bag_name", "split", "qos_depth", "realtime_priority", "tf", "topics")
@@ -308,8 +310,6 @@ class Recorder(Node):
 
         # Taking (executor thread): the sim time seen, what to announce.
         self._sim_now_ns = 0  # the newest sim-time stamp taken
-        self._stamped_in_pass = -1  # the newest sim-time stamp of the current take pass
-        self._stamped_count = 0  # sim-time stamped messages taken in it
         self._progress_pub = self.create_publisher(KeyValue, PROGRESS_TOPIC, 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._full_name = self.get_fully_qualified_name()
@@ -345,7 +345,6 @@ class Recorder(Node):
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._discovery_timer = self.create_timer(DISCOVERY_PERIOD_S, self._discover)
-        self._progress_timer = self.create_timer(0.1, self._progress_due)
         self._diagnostics_timer = self.create_timer(1.0, self._publish_diagnostics)
         self._writer.start()
         self._discover()
@@ -531,11 +530,8 @@ class Recorder(Node):
                 )
                 self._queue.put(("seq", topic.name, missed))
         stamp = stamp_ns(data, topic.stamp_at) if topic.stamp_at is not None else None
-        if stamp is not None and topic.sim_time:
-            if stamp > self._sim_now_ns or stamp < self._progress.taken_ns:
-                self._sim_now_ns = stamp
-            self._stamped_in_pass = max(self._stamped_in_pass, stamp)
-            self._stamped_count += 1
+        if stamp is not None and topic.sim_time and stamp > self._sim_now_ns:
+            self._sim_now_ns = stamp
         log_ns = stamp if stamp is not None else self._sim_now_ns
         sim_stamp = stamp if topic.sim_time else None
         self._queue.put(
@@ -544,7 +540,7 @@ class Recorder(Node):
         self._taken += 1
 
     def _take_pass(self) -> int:
-        """Empty every subscription's queue, then announce progress (recorder_gate)."""
+        """Empty every subscription's queue."""
         n = 0
         for topic in list(self._topics.values()):
             sub = topic.subscription
@@ -558,15 +554,7 @@ class Recorder(Node):
                         n += 1
             except Exception:  # destroyed meanwhile (topics changed): the next pass skips it
                 continue
-        if self._stamped_count and self._progress.took(self._stamped_in_pass, self._stamped_count):
-            self._publish_progress()
-        self._stamped_in_pass, self._stamped_count = -1, 0
         return n
-
-    def _progress_due(self) -> None:
-        """0.1 s timer: announce what was taken but not announced yet."""
-        if self._progress.due():
-            self._publish_progress()
 
     def _publish_progress(self) -> None:
         stamp = self._progress.announced()
@@ -612,6 +600,8 @@ class Recorder(Node):
                 try:
                     item = get(timeout=WRITER_IDLE_S)
                 except queue.Empty:
+                    if self._progress.due():
+                        self._publish_progress()
                     self._flush_due()
                     self._loss_values = self._loss.values()
                     continue
@@ -619,11 +609,25 @@ class Recorder(Node):
                     return
                 self._handle(item)
                 self._handled += 1
+                self._handled_progress(item)
                 if self._handled % 1000 == 0:
                     self._loss_values = self._loss.values()
         except BaseException as exc:  # reported by the main thread (exit status 1)
             self._writer_error = exc
             self.stop_requested = True
+
+    def _handled_progress(self, item: Any) -> None:
+        """Lockstep flow control (recorder_gate): announce the newest sim-time stamp this
+        thread has handled, so the sim never gets further ahead of the writing than
+        `recorder_window` (the in-process queue stays short, the DDS queues shorter)."""
+        msg = item[1] if len(item) == 2 else None
+        stamp = msg.stamp_ns if isinstance(msg, Message) else None
+        if stamp is None:
+            return
+        newest = self._progress.taken_ns
+        fresh = stamp >= newest or stamp < newest - NEW_SIM_BACK_NS  # older: another topic's
+        if fresh and self._progress.took(stamp):
+            self._publish_progress()
 
     def _handle(self, item: Any) -> None:
         if item[0] in ("lost", "seq"):
