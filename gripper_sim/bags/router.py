@@ -124,6 +124,8 @@ class TrialRouter:
         self.unrouted = 0  # held messages dropped at close (no trial at all)
         self._dirty = False  # a trial may have become complete
         self._awaiting: set[int] = set()  # open trials with their outcome, not complete yet
+        self._wanted: set[str] = set()  # topics whose next message may complete one of them
+        self._needed: set[str] = set()  # what the last complete() still needed
 
     # ------------------------------------------------------------------ input
     def take(self, msg: Message) -> None:
@@ -259,7 +261,7 @@ class TrialRouter:
             held.popleft()
             done += 1
             self._file(first.msg, trial)
-        if self._dirty or done or (self.held and self._closing()):
+        if self._dirty or done or (self.held and self.held[-1].msg.topic in self._wanted):
             self._dirty = False
             self._close_complete()
         return done
@@ -319,21 +321,26 @@ class TrialRouter:
                 return False
             else:
                 needed.discard(h.msg.topic)
+        self._needed = needed
         return not needed
 
-    def _closing(self) -> bool:
-        """Whether some open trial has its outcome and waits to be complete."""
-        return bool(self._awaiting)
-
     def _close_complete(self) -> None:
+        """Close the awaiting trials that are complete; remember which topics' messages
+        could complete the others (checked again only when one comes: no rescans of the
+        held messages for every message taken)."""
+        self._wanted = set()
         for trial in sorted(self._awaiting):
             known = self.trials[trial]
             if known.closed or not known.opened:
                 self._awaiting.discard(trial)
-            elif self.complete(known):
-                known.closed = True
-                self._awaiting.discard(trial)
-                self._close(trial)
+            else:
+                self._needed = set()
+                if self.complete(known):
+                    known.closed = True
+                    self._awaiting.discard(trial)
+                    self._close(trial)
+                else:
+                    self._wanted |= self._needed
 
     def close(self) -> None:
         """The recording stops: file what is held by the best guess, close every open bag."""
