@@ -20,6 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from ros_helpers.bag_clock import stamp_mismatches
+from ros_helpers.load import StandardLoad
 
 from gripper_sim import cli
 from gripper_sim.bags.tools import bag_topic_counts, read_bag_messages
@@ -31,6 +33,7 @@ HELPERS = Path(__file__).resolve().parents[1] / "ros_helpers"
 FAKE_SIM = HELPERS / "fake_sim.py"
 SET_PARAM = HELPERS / "set_param.py"
 TIMEOUT = 120.0  # s, for anything that waits on discovery or on a process
+STATUS = "/recorder/status"  # the recorder's loss report, one at least in every bag
 
 
 def _env() -> dict[str, str]:
@@ -146,6 +149,13 @@ def check_mcap_readable(bag: Path) -> dict[str, int]:
     return counts
 
 
+def recorder_status(bag: Path) -> dict[str, str]:
+    """The key-values of the last /recorder/status in `bag` (its final loss report)."""
+    statuses = [m for t, _, _, m in read_bag_messages(bag) if t == STATUS]
+    assert statuses, f"no {STATUS} in {bag}"
+    return {kv.key: kv.value for kv in statuses[-1].values}
+
+
 def tree_digest(path: Path) -> dict[str, str]:
     return {
         str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
@@ -167,8 +177,11 @@ def make_bag(path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------- tests
-def test_records_every_message_at_1khz(procs: Procs, tmp_path: Path) -> None:
-    """1 kHz JointState + pose + markers + /trial_id, all topics discovered: nothing lost."""
+def test_records_every_message_at_1khz(
+    procs: Procs, tmp_path: Path, standard_load: StandardLoad
+) -> None:
+    """1 kHz JointState + pose + markers + /trial_id, all topics discovered, under the
+    standard load: nothing lost; one clock (log time = header stamp, read with mcap)."""
     n = 3000
     out = tmp_path / "bags"
     rec = procs.recorder(f"output:={out}", "bag_name:=run")
@@ -186,7 +199,35 @@ def test_records_every_message_at_1khz(procs: Procs, tmp_path: Path) -> None:
     trial = [m.data for t, _, _, m in read_bag_messages(bag) if t == "/trial_id"]
     assert trial == [7]
     assert check_mcap_readable(bag) == counts
+    checked, wrong = stamp_mismatches(bag)
+    assert checked >= 2 * n and not wrong, wrong[:5]
     assert "Traceback" not in procs.stderr(rec)
+
+
+def test_real_time_loss_under_standard_load_is_reported_exactly(
+    procs: Procs, tmp_path: Path, standard_load: StandardLoad
+) -> None:
+    """1 kHz for 10 s with the simulator's published:<topic> counts (fake_sim --status):
+    whatever the bag lacks is what its final /recorder/status and metadata say it lost."""
+    n = 10_000
+    out = tmp_path / "bags"
+    rec = procs.recorder(f"output:={out}", "bag_name:=run")
+    report = run_fake_sim(procs, "--count", str(n), "--rate", "1000", "--extra", "--status")
+    assert procs.stop(rec, signal.SIGINT) == 0, procs.stderr(rec)
+
+    bag = out / "run"
+    counts = bag_topic_counts(bag)
+    status = recorder_status(bag)
+    meta = (bag / "metadata.yaml").read_text()
+    missing = {t: p - counts.get(t, 0) for t, p in report["published"].items()}
+    print(f"published {report['published']}, recorded {counts}, status {status}")
+    for topic, lost in missing.items():
+        assert int(status[f"lost:{topic}"]) == lost, (topic, status)
+    complete = all(v == 0 for v in missing.values())
+    assert status["complete"] == ("true" if complete else "false")
+    assert f"gripper_sim.complete: '{str(complete).lower()}'" in meta
+    if not complete:
+        assert "messages lost" in procs.stderr(rec) or "LOST" in procs.stderr(rec)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -201,10 +242,13 @@ def test_signal_closes_bag_cleanly(procs: Procs, tmp_path: Path, sig: int) -> No
     bag = out / "run"
     assert (bag / "metadata.yaml").is_file()
     meta = (bag / "metadata.yaml").read_text()
-    assert f"message_count: {n}" in meta
-    assert bag_topic_counts(bag) == {"/joint_states": n}
+    assert f"message_count: {n + 1}" in meta  # and the recorder's status
+    assert bag_topic_counts(bag) == {"/joint_states": n, STATUS: 1}
     assert joint_seq(bag) == list(range(n))
-    assert check_mcap_readable(bag) == {"/joint_states": n}
+    assert check_mcap_readable(bag) == {"/joint_states": n, STATUS: 1}
+    status = recorder_status(bag)
+    assert (status["complete"], status["lost:/joint_states"]) == ("true", "0"), status
+    assert "gripper_sim.complete: 'true'" in meta, meta
     assert "Traceback" not in procs.stderr(rec)
 
 
@@ -241,7 +285,7 @@ def test_split_per_trial(procs: Procs, tmp_path: Path) -> None:
         assert [int(m.position[0]) for m in joints] == list(range(k * n, (k + 1) * n))
         assert {float(m.velocity[0]) for m in joints} == {float(trial)}  # fake_sim's marker
         assert msgs[0][0] == "/trial_id"  # the bag opens with the trial's id
-        assert check_mcap_readable(bag) == {"/trial_id": 1, "/joint_states": n}
+        assert check_mcap_readable(bag) == {"/trial_id": 1, "/joint_states": n, STATUS: 1}
 
 
 def test_trial_bag_collision_keeps_written_bag(procs: Procs, tmp_path: Path) -> None:
@@ -298,6 +342,56 @@ def test_sigkill_then_bag_recover(
     assert check_mcap_readable(recovered) == {"/joint_states": count}
 
 
+@pytest.mark.parametrize("split", ["session", "trial"])
+def test_sigkill_mid_trial_under_standard_load_loses_at_most_about_a_second(
+    procs: Procs,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: Any,
+    standard_load: StandardLoad,
+    split: str,
+) -> None:
+    """1 kHz for 20 s (small messages: a 1 MiB chunk would take ~7 s), SIGKILL 8 s in:
+    bag-recover restores every message but those of about the last second (chunks reach
+    the file every 0.5 s, bags/writer.py), a prefix of what was published."""
+    n = 20_000
+    out = tmp_path / "bags"
+    rec = procs.recorder(f"output:={out}", "bag_name:=run", f"split:={split}")
+    sim = procs.start(
+        "fake_sim",
+        [sys.executable, str(FAKE_SIM), "--count", str(n), "--rate", "1000", "--trial-ids", "1"],
+    )
+    # fake_sim's first state is stamped when it starts publishing: wait for it in the bag
+    bag = out / ("run" if split == "session" else "run_trial0001")
+    journal = out / "run_journal"
+    mcap_file = (bag / "run.mcap") if split == "session" else (journal / "run_journal.mcap")
+    deadline = time.monotonic() + TIMEOUT
+    while not (mcap_file.exists() and mcap_file.stat().st_size > 4096):
+        assert time.monotonic() < deadline and sim.poll() is None, "nothing reached the file"
+        time.sleep(0.05)
+    time.sleep(8.0)
+    assert sim.poll() is None, "fake_sim ended before the kill"
+    killed_ns = time.time_ns()
+    assert procs.stop(rec, signal.SIGKILL) == -signal.SIGKILL
+    assert procs.wait(sim) == 0
+
+    monkeypatch.setattr(cli, "SUBCOMMANDS", ("bag_recover",))  # only this subcommand
+    src = bag if split == "session" else journal
+    assert cli.main(["bag-recover", str(src), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    recovered = Path(result["output"])
+    seq = joint_seq(recovered)
+    assert seq == list(range(len(seq)))  # a prefix of what was published
+    last = max(
+        int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        for topic, _, _, msg in read_bag_messages(recovered)
+        if topic == "/joint_states"
+    )
+    lost_s = (killed_ns - last) / 1e9  # fake_sim stamps in wall time
+    print(f"split={split}: kept {len(seq)} states, the last {lost_s:.3f} s before the kill lost")
+    assert len(seq) > 1000 and lost_s < 1.5, (len(seq), lost_s)
+
+
 @pytest.mark.parametrize(
     ("param", "name"),
     [
@@ -306,8 +400,7 @@ def test_sigkill_then_bag_recover(
         ("qos_depth:=abc", "qos_depth"),
         ("bag_name:=a/b", "bag_name"),
         ("topics:=[joint_states]", "topics"),
-        ("trial_grace:=-1", "trial_grace"),
-        ("trial_grace:=abc", "trial_grace"),
+        ("tf:=maybe", "tf"),
     ],
 )
 def test_bad_parameter_at_startup(procs: Procs, tmp_path: Path, param: str, name: str) -> None:
@@ -328,15 +421,13 @@ def test_bad_parameter_at_runtime_is_rejected(procs: Procs, tmp_path: Path) -> N
         ["qos_depth", 0],
         ["split", "trial"],
         ["topics", ["no_slash"]],
-        ["trial_grace", -1.0],
         ["qos_depth", 500],
-        ["trial_grace", 3],  # an integer: that many seconds
     ]
     proc = procs.start("set_param", [sys.executable, str(SET_PARAM), "recorder", json.dumps(spec)])
     assert procs.wait(proc) == 0, procs.stderr(proc)
     results = json.loads(procs.stdout(proc).strip().splitlines()[-1])
     by = [(r["name"], r["successful"], r["reason"]) for r in results]
-    assert [ok for _, ok, _ in by] == [False, False, False, False, False, True, True], by
+    assert [ok for _, ok, _ in by] == [False, False, False, False, True], by
     for name, ok, reason in by:
         if not ok:
             assert reason.startswith(name), reason
@@ -344,19 +435,3 @@ def test_bad_parameter_at_runtime_is_rejected(procs: Procs, tmp_path: Path) -> N
     assert "fixed while recording" in by[2][2]
     assert procs.stop(rec, signal.SIGTERM) == 0, procs.stderr(rec)
     assert (out / "run" / "metadata.yaml").is_file()
-
-
-def test_integer_trial_grace_at_startup_is_seconds(procs: Procs, tmp_path: Path) -> None:
-    """`-p trial_grace:=3` (an integer for a double parameter) starts the recorder with 3.0."""
-    from rcl_interfaces.srv import GetParameters
-    from ros_helpers.graph import Probe
-
-    rec = procs.recorder(f"output:={tmp_path / 'bags'}", "split:=trial", "trial_grace:=3")
-    probe = Probe(int(os.environ["ROS_DOMAIN_ID"]), "grace_probe")
-    try:
-        request = GetParameters.Request(names=["trial_grace"])
-        (value,) = probe.call(GetParameters, "/recorder/get_parameters", request).values
-    finally:
-        probe.close()
-    assert (value.type, value.double_value) == (3, 3.0)  # ParameterType.PARAMETER_DOUBLE
-    assert procs.stop(rec, signal.SIGINT) == 0, procs.stderr(rec)
