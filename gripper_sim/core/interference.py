@@ -234,6 +234,22 @@ def hand_min_gap(prm: FloatArray, q: FloatArray, fingers: bool) -> float:
 
 
 @jit_inline
+def _gap_bound(seg: FloatArray, p: int) -> float:
+    """A lower bound (m) of pair p's gap at the pose `seg`: the bodies' bounding circles
+    (centre at the segment's middle, radius half its length plus E: a bar's corners and
+    a capsule's ends lie inside)."""
+    a = PAIR_FIRST[p]
+    b = PAIR_SECOND[p]
+    ax = 0.5 * (seg[a, SEG_AX] + seg[a, SEG_BX])
+    ay = 0.5 * (seg[a, SEG_AY] + seg[a, SEG_BY])
+    ra = 0.5 * math.hypot(seg[a, SEG_BX] - seg[a, SEG_AX], seg[a, SEG_BY] - seg[a, SEG_AY])
+    bx = 0.5 * (seg[b, SEG_AX] + seg[b, SEG_BX])
+    by = 0.5 * (seg[b, SEG_AY] + seg[b, SEG_BY])
+    rb = 0.5 * math.hypot(seg[b, SEG_BX] - seg[b, SEG_AX], seg[b, SEG_BY] - seg[b, SEG_AY])
+    return float(math.hypot(ax - bx, ay - by) - ra - rb - seg[a, SEG_RAD] - seg[b, SEG_RAD])
+
+
+@jit_inline
 def _moves(jn: int, b: int) -> bool:
     """Joint jn moves body b (a lower joint carries its finger's both links)."""
     if b == BODY_PALM:
@@ -302,9 +318,14 @@ def interference_speeds(
     travel = 0.0  # m, an upper bound of how far any point of the hand moves this step
     for jn in range(4):
         travel += abs(qd[jn]) * prm[P_DT] * reach
+    body_segments_at(prm, st, S_Q, seg)
+    far = 0  # pairs that cannot touch within this step (bounding circles far apart)
     for p in range(N_PAIRS):
         gap_now[p] = math.inf
         if p < FINGER_PAIRS and not fingers:
+            continue
+        if _gap_bound(seg, p) > 2.0 * travel + CONTACT_TOL:
+            far |= 1 << p
             continue
         gap_now[p] = _gap_at(prm, st, qd, scale, 0.0, -1, p, q_try, seg, poly)
     stalled = 0
@@ -314,7 +335,7 @@ def interference_speeds(
         for jn in range(4):
             scale[4 + jn] = scale[jn]
         for p in range(N_PAIRS):
-            if p < FINGER_PAIRS and not fingers:
+            if (p < FINGER_PAIRS and not fingers) or far & (1 << p):
                 continue
             g0 = gap_now[p]
             if g0 != math.inf and g0 > 2.0 * travel + CONTACT_TOL:
@@ -364,7 +385,7 @@ def interference_speeds(
         for jn in range(4):
             if qd[jn] * scale[jn] != 0.0:
                 for p in range(N_PAIRS):
-                    if p < FINGER_PAIRS and not fingers:
+                    if (p < FINGER_PAIRS and not fingers) or far & (1 << p):
                         continue
                     if not (_moves(jn, PAIR_FIRST[p]) or _moves(jn, PAIR_SECOND[p])):
                         continue

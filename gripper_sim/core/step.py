@@ -122,8 +122,17 @@ def _square_pose_allowed(
     """`_finger_pose_allowed` when a link pair has flat ends: the exact gaps of finger f's
     upper link with the palm, its lower link's far end with the palm and its upper link's
     tip with its lower link (the pairs of gripper_sim.core.interference) are >= 0."""
+    e = prm[P_E1] if f == 0 else prm[P_E2]
+    clearance = e + prm[P_PO]  # a bar lies inside the capsule of its axis and radius E
+    y_mid = prm[P_LL] * math.sin(q[f])
+    y_tip = y_mid + prm[P_LU] * math.sin(q[f] + q[f + 2])
+    near_palm = y_mid < clearance or y_tip < clearance
+    if not near_palm and not q[f + 2] > 0.5 * math.pi:
+        return True
     body_segments(prm, q, seg)
     for p in (4 + f, 6 + f, 8 + f):
+        if p < 8 and not near_palm:
+            continue
         if pair_active(prm, q, 0, p) and pair_gap(prm, seg, p, poly) < 0.0:
             return False
     return True
