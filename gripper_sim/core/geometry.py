@@ -269,8 +269,9 @@ def disk_contact_square(
 def disk_contacts(prm: FloatArray, seg: FloatArray, px: float, py: float, ct: FloatArray) -> None:
     """Fill `ct` (5 x 6): gap, normal, rim contact point and end curvature for each body."""
     radius = prm[P_R]
+    any_square = prm[P_END_LOWER] == END_SQUARE or prm[P_END_UPPER] == END_SQUARE
     for b in range(N_BODIES):
-        if is_square(prm, b):
+        if any_square and is_square(prm, b):
             gap, nx, ny, kappa = disk_contact_square(seg, b, px, py, radius)
             ct[b, CT_GAP] = gap
             ct[b, CT_NX] = nx
