@@ -446,7 +446,10 @@ SECTIONS: dict[str, tuple[str, ...]] = {
     "object": ("R", "H", "rho", "mass", "x_i", "y_i"),
     "start": ("x_i", "y_i"),
     "friction": ("mu_L", "mu_S", "dynamic_factor"),
-    "simulation": ("g", "dt", "t_max", "first_contact"),
+    "simulation": (
+        "g", "dt", "t_max", "first_contact", "end_shape_lower", "end_shape_upper",
+        "finger_interference",
+    ),
 }  # fmt: skip
 ALIASES: dict[str, tuple[str, ...]] = {
     "omega": ("omega_A", "omega_B", "omega_C", "omega_D"),

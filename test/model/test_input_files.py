@@ -86,3 +86,14 @@ def test_a_good_file_still_loads(tmp_path: Path) -> None:
     assert got == GraspInputs(
         L_L=0.1, omega_A=2.0, omega_B=2.0, omega_C=2.0, omega_D=2.0, x_i=0.0, y_i=0.11
     )
+
+
+def test_every_input_field_has_a_section_of_the_input_file() -> None:
+    """A field added to GraspInputs must be placeable in a file (a section names it)."""
+    import dataclasses
+
+    from gripper_sim.model.params import SECTIONS, GraspInputs
+
+    placed = {name for names in SECTIONS.values() for name in names}
+    missing = [f.name for f in dataclasses.fields(GraspInputs) if f.name not in placed]
+    assert missing == []
