@@ -1,7 +1,8 @@
 """Trial loops over the one step: a recorded single trial and the parallel grid engine.
 
-Both call `drive.update` then `step.step_ws` once per time step, exactly as the ROS
-controller and sim node do in lockstep, so every consumer gets the same numbers.
+`trial_tick` holds the trial's end rules for one tick under a command; `run_steps` is the
+loop of the drive and `trial_tick` that `run_trial` (`simulate()`, the grid engine) and
+`model.session.TrialSession` run, so every consumer gets the same numbers.
 """
 
 from __future__ import annotations
@@ -33,7 +34,6 @@ from .layout import (
     P_X0,
     P_Y0,
     PHASE_LOWER,
-    PHASE_OFF,
     REASON_EQUILIBRIUM,
     REASON_FORM_CLOSURE,
     REASON_INTERFERING,
@@ -52,7 +52,7 @@ from .layout import (
     TERM_RUNNING,
     TERM_TIME_CAP,
 )
-from .step import make_workspace, step_ws
+from .step import Workspace, make_workspace, step_ws
 
 __all__ = [
     "N_REC",
@@ -62,6 +62,9 @@ __all__ = [
     "outside_workspace",
     "classify",
     "max_steps",
+    "trial_tick",
+    "run_steps",
+    "finish",
     "run_trial",
     "run_grid",
 ]
@@ -156,10 +159,77 @@ def max_steps(prm: FloatArray) -> int:
     return int(math.ceil(prm[P_TMAX] / prm[P_DT] - 1e-9))
 
 
+@jit
+def trial_tick(
+    prm: FloatArray, st: FloatArray, cmd: FloatArray, ws: Workspace, k: int, n_max: int
+) -> int:
+    """One tick of a trial at step `k` under the joint speed command `cmd` (rad/s): the
+    trial's end rules, in this order (section 2.4). Both motors off (a zero command):
+    TERM_MOTORS_OFF, no step. `n_max` steps done: TERM_TIME_CAP, no step. Otherwise one
+    step; the object outside the workspace after it: TERM_LEFT_WORKSPACE. TERM_RUNNING:
+    stepped, the trial goes on. The only copy of these rules: `run_steps`, and through it
+    `simulate()` and the grid engine, and `model.session.TrialSession` (sim_node) call it."""
+    if cmd[0] == 0.0 and cmd[1] == 0.0 and cmd[2] == 0.0 and cmd[3] == 0.0:
+        return TERM_MOTORS_OFF
+    if k >= n_max:
+        return TERM_TIME_CAP
+    step_ws(prm, st, cmd, ws)
+    if outside_workspace(prm, st):
+        return TERM_LEFT_WORKSPACE
+    return TERM_RUNNING
+
+
+@jit
+def run_steps(
+    prm: FloatArray,
+    st: FloatArray,
+    drv: FloatArray,
+    cmd: FloatArray,
+    ws: Workspace,
+    k: int,
+    n_max: int,
+    budget: int,
+    rec: FloatArray,
+) -> tuple[int, int]:
+    """Up to `budget` ticks of the drive (section 2.1) and `trial_tick` from step `k`;
+    row j of `rec` (if it has that many) gets the state and drive phases after step j.
+    Returns (steps done in all, termination); TERM_RUNNING when the budget ran out first.
+    The drive's zero command is its motors off: omega > 0 for every joint."""
+    term = TERM_RUNNING
+    record = rec.shape[0] > 0
+    for _ in range(budget):
+        drive.update_at(prm, drv, st, S_Q, st, S_EFF, cmd)
+        term = trial_tick(prm, st, cmd, ws, k, n_max)
+        if term == TERM_MOTORS_OFF or term == TERM_TIME_CAP:
+            break
+        k += 1
+        if record and k < rec.shape[0]:
+            for j in range(N_ST):  # element by element: no slices in an _nrt=False kernel
+                rec[k, j] = st[j]
+            for j in range(N_DRV):
+                rec[k, N_ST + j] = drv[j]
+        if term != TERM_RUNNING:
+            break
+    return k, term
+
+
+@jit_alloc
+def finish(prm: FloatArray, st: FloatArray, term: int) -> tuple[int, int, int]:
+    """(outcome, reason, contact mask) of a trial that ended with `term`: failed when the
+    object left the workspace or the time cap came first, else `classify`."""
+    outcome, reason, mask = classify(prm, st)
+    if term == TERM_LEFT_WORKSPACE:
+        return OUTCOME_FAILED, REASON_LEFT_WORKSPACE, mask
+    if term == TERM_TIME_CAP:
+        return OUTCOME_FAILED, REASON_TIME_CAP, mask
+    return outcome, reason, mask
+
+
 @jit_alloc
 def run_trial(prm: FloatArray, rec: FloatArray) -> tuple[int, int, int, int, int, FloatArray]:
-    """Run one trial from the initial state; rows of `rec` (if it has any) get the state
-    and drive phases after every step, row 0 the initial state.
+    """Run one trial from the initial state to its end (`run_steps` with a budget that
+    always suffices); rows of `rec` (if it has any) get the state and drive phases after
+    every step, row 0 the initial state.
 
     Returns (steps, termination, outcome, reason, contact mask, final state).
     """
@@ -167,35 +237,12 @@ def run_trial(prm: FloatArray, rec: FloatArray) -> tuple[int, int, int, int, int
     drv = initial_drive()
     cmd = np.zeros(4)
     ws = make_workspace()
-    record = rec.shape[0] > 0
-    if record:
+    if rec.shape[0] > 0:
         rec[0, :N_ST] = st
         rec[0, N_ST:] = drv
     n_max = max_steps(prm)
-    k = 0
-    term = TERM_RUNNING
-    while term == TERM_RUNNING:
-        drive.update_at(prm, drv, st, S_Q, st, S_EFF, cmd)
-        if drv[D_PHASE] == PHASE_OFF and drv[D_PHASE + 1] == PHASE_OFF:
-            term = TERM_MOTORS_OFF
-            break
-        if k >= n_max:
-            term = TERM_TIME_CAP
-            break
-        step_ws(prm, st, cmd, ws)
-        k += 1
-        if record and k < rec.shape[0]:
-            rec[k, :N_ST] = st
-            rec[k, N_ST:] = drv
-        if outside_workspace(prm, st):
-            term = TERM_LEFT_WORKSPACE
-    if term == TERM_LEFT_WORKSPACE:
-        _, _, mask = classify(prm, st)
-        return k, term, OUTCOME_FAILED, REASON_LEFT_WORKSPACE, mask, st
-    if term == TERM_TIME_CAP:
-        _, _, mask = classify(prm, st)
-        return k, term, OUTCOME_FAILED, REASON_TIME_CAP, mask, st
-    outcome, reason, mask = classify(prm, st)
+    k, term = run_steps(prm, st, drv, cmd, ws, 0, n_max, n_max + 1, rec)
+    outcome, reason, mask = finish(prm, st, term)
     return k, term, outcome, reason, mask, st
 
 

@@ -1,9 +1,9 @@
 """The single-trial API and the stepping engine over the compiled core.
 
 `simulate(inputs)` runs one grasp and returns a `Trial` (time series, outcome, routine
-log). `Engine` exposes the same step to adapters that drive it tick by tick (the ROS sim
-node); `Drive` is the triggered drive component the ROS controller runs. All three call
-the same compiled functions in `gripper_sim.core`.
+log). `Engine` exposes the same step and state to adapters (`model.session.TrialSession`,
+which sim_node runs tick by tick); `Drive` is the triggered drive component the ROS
+controller runs. All of them call the same compiled functions in `gripper_sim.core`.
 """
 
 from __future__ import annotations
@@ -346,6 +346,11 @@ class Drive:
         return self._cmd.copy()
 
     @property
+    def arrays(self) -> tuple[FloatArray, FloatArray]:
+        """The live (drive phases, command) arrays of the compiled core (TrialSession)."""
+        return self._drv, self._cmd
+
+    @property
     def phases(self) -> tuple[str, str]:
         return (PHASES[int(self._drv[0])], PHASES[int(self._drv[1])])
 
@@ -381,6 +386,12 @@ class Engine:
         if c.shape != (4,) or not np.all(np.isfinite(c)):
             raise InputError("command", c.tolist(), "need 4 finite joint speeds in rad/s")
         _step(self._prm, self._st, c)
+
+    @property
+    def arrays(self) -> tuple[FloatArray, FloatArray]:
+        """The live (parameter, state) arrays of the compiled core (TrialSession steps
+        them in place)."""
+        return self._prm, self._st
 
     @property
     def state(self) -> FloatArray:
