@@ -4,28 +4,29 @@
     result = client.grasp_at(0.0, 0.12, timeout=60.0)
     print(result.outcome, result.reason, result.final, result.time)
 
-`grasp_at` sets x_i, y_i on the sim (one SetParametersAtomically call), resets it,
-waits until the controller has seen the new trial, starts the grasp and waits for the
-trial's /grasp/outcome. Every call uses `call_async`; by default the client spins the
-node's executor (or a private one) until the answer is in. If another thread spins the
-node already, pass `spin=False`. Failures raise `RosError` (service missing, timeout,
-refused call) or `InputError` (the sim refused the start position).
+`grasp_at` asks the sim for a new trial at (x_i, y_i) under a request id of its own (one
+SetParametersAtomically call: x_i, y_i and `trial_request`), waits until the controller
+has seen that trial, starts the grasp and waits for the trial's /grasp/outcome. Every
+call uses `call_async`; by default the client spins the node's executor (or a private
+one) until the answer is in. If another thread spins the node already, pass
+`spin=False`. Failures raise `RosError` (service missing, timeout, refused call, a trial
+replaced before its end) or `InputError` (the sim refused the start position).
 
-A request without an answer after `resend_after` s is sent again: right after discovery
-a DDS server can drop its response because its response writer has not matched this
-client's reader yet (rmw_fastrtps waits 100 ms for that, less than discovery takes on a
-loaded machine). Setting the start is safe to repeat; a reset is repeated only while the
-sim's /trial/status shows no new trial, start_grasp only while the controller's
-/grasp/phase shows no grasp of the trial.
+No request is ever sent twice. A DDS server can drop its response right after discovery
+(its response writer has not matched this client's reader yet), so an answer may not
+come: then the latched topics are the answer. /trial/status names the trial opened for
+the request id (`request_id`, `trial_id`), /grasp/phase the trial the controller grasps;
+both carry the ids in fields (gripper_sim.protocol.status). A repeated request id is
+recognised by the sim (answered, never a second trial).
 """
 
 from __future__ import annotations
 
 import math
-import re
+import os
 import time
+import uuid
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -37,42 +38,22 @@ from std_srvs.srv import Trigger
 
 from ..errors import InputError, RosError
 from ..protocol.messages import GRASP_OUTCOME, GRASP_PHASE, TRIAL_STATUS
+from ..protocol.status import GraspOutcome, GraspPhase, TrialStatus
 from .msgs import latched_qos, values_of
 
-__all__ = ["GraspResult", "GraspClient"]
+__all__ = ["GraspResult", "GraspClient", "TRIAL_REQUEST"]
 
-_TRIAL = re.compile(r"^trial (\d+)\b")
-_GRASPING = re.compile(r"^grasping trial (\d+)\b")
+TRIAL_REQUEST = "trial_request"  # sim_node's parameter (ros.sim_parameters)
+_GRASPING = ("grasping", "finishing")
 
 
-@dataclass(frozen=True)
-class GraspResult:
+class GraspResult(GraspOutcome):
     """The outcome of one grasp, as /grasp/outcome reports it (SI units, frame `palm`)."""
-
-    trial_id: int
-    outcome: str  # enveloping | non_enveloping | failed
-    reason: str
-    termination: str  # motors_off | left_workspace | time_cap | reset
-    start: tuple[float, float]  # m
-    final: tuple[float, float, float]  # x, y (m), theta (rad)
-    time: float  # s of sim time
-    steps: int
-    contacts: tuple[str, ...]
 
     @classmethod
     def from_status(cls, msg: DiagnosticStatus) -> GraspResult:
-        v = values_of(msg)
-        return cls(
-            trial_id=int(v["trial_id"]),
-            outcome=v["outcome"],
-            reason=v["reason"],
-            termination=v["termination"],
-            start=(float(v["start_x"]), float(v["start_y"])),
-            final=(float(v["final_x"]), float(v["final_y"]), float(v["final_theta"])),
-            time=float(v["time"]),
-            steps=int(v["steps"]),
-            contacts=tuple(c for c in v["contacts"].split(",") if c),
-        )
+        o = GraspOutcome.from_values(values_of(msg))
+        return cls(**{f: getattr(o, f) for f in o.__dataclass_fields__})
 
 
 class GraspClient:
@@ -86,11 +67,7 @@ class GraspClient:
         controller: str = "/grasp_controller",
         executor: Executor | None = None,
         spin: bool = True,
-        resend_after: float = 2.0,
     ) -> None:
-        if not (math.isfinite(resend_after) and resend_after > 0.0):
-            raise InputError("resend_after", resend_after, "a positive number of s")
-        self._resend_s = float(resend_after)
         self._node = node
         self._sim = sim
         self._controller = controller
@@ -103,12 +80,14 @@ class GraspClient:
         self._params = node.create_client(
             SetParametersAtomically, f"{sim}/set_parameters_atomically"
         )
-        self._reset = node.create_client(Trigger, f"{sim}/reset")
         self._start = node.create_client(Trigger, f"{controller}/start_grasp")
+        self._prefix = f"{node.get_fully_qualified_name()}:{os.getpid()}:{uuid.uuid4().hex[:12]}"
+        self._requests = 0
         self._outcomes: dict[int, GraspResult] = {}
-        self._seen: tuple[int, str] = (0, "")  # (sim trial, sim state) the controller saw
-        self._driving = 0  # the latest trial the controller has reported grasping
+        self._opened: dict[str, int] = {}  # request id -> the trial the sim opened for it
         self._sim_trial = 0  # the latest trial the sim's /trial/status has reported
+        self._phase: GraspPhase | None = None  # the controller's latest /grasp/phase
+        self._driving = 0  # the latest trial the controller has reported grasping
         self._subs = [
             node.create_subscription(
                 DiagnosticStatus, GRASP_OUTCOME, self._on_outcome, latched_qos(10)
@@ -121,6 +100,11 @@ class GraspClient:
             ),
         ]
 
+    @property
+    def latest_sim_trial(self) -> int:
+        """The newest trial id the sim's /trial/status has shown (0: none yet)."""
+        return self._sim_trial
+
     # ------------------------------------------------------------------ callbacks
     def _on_outcome(self, msg: DiagnosticStatus) -> None:
         try:
@@ -131,16 +115,24 @@ class GraspClient:
         self._outcomes[result.trial_id] = result
 
     def _on_status(self, msg: DiagnosticStatus) -> None:
-        trial = values_of(msg).get("trial_id", "")
-        if trial.isdigit():
-            self._sim_trial = max(self._sim_trial, int(trial))
+        try:
+            status = TrialStatus.from_values(values_of(msg))
+        except ValueError:
+            self._node.get_logger().warning(f"ignoring a malformed {TRIAL_STATUS}")
+            return
+        self._sim_trial = max(self._sim_trial, status.trial_id)
+        if status.request_id:
+            self._opened.setdefault(status.request_id, status.trial_id)
 
     def _on_phase(self, msg: DiagnosticStatus) -> None:
-        v = values_of(msg)
-        if v.get("sim_trial_id"):
-            self._seen = (int(v["sim_trial_id"]), v.get("sim_state", ""))
-        if v.get("state") in ("grasping", "finishing") and v.get("trial_id"):
-            self._driving = max(self._driving, int(v["trial_id"]))
+        try:
+            phase = GraspPhase.from_values(values_of(msg))
+        except ValueError:
+            self._node.get_logger().warning(f"ignoring a malformed {GRASP_PHASE}")
+            return
+        self._phase = phase
+        if phase.state in _GRASPING:
+            self._driving = max(self._driving, phase.trial_id)
 
     # ------------------------------------------------------------------ waiting
     def _spin_until(self, done: Callable[[], bool], deadline: float, what: str) -> None:
@@ -153,121 +145,102 @@ class GraspClient:
             else:
                 time.sleep(min(0.005, left))
 
-    def _call(
-        self,
-        client: Any,
-        request: Any,
-        deadline: float,
-        settled: Callable[[], bool] | None = None,
-    ) -> tuple[Any, int]:
-        """The first answer to `request` and the number of requests sent. The request is
-        sent again every `resend_after` s without an answer; with `settled`, only while
-        `settled()` is false, and the answer is None once `settled()` is true without one
-        (its effect has been seen: the answer itself was lost)."""
+    def _call(self, client: Any, request: Any, deadline: float, settled: Callable[[], bool]) -> Any:
+        """Send `request` once; its answer, or None once `settled()` shows its effect
+        without one (the answer was lost). RosError at the deadline."""
         name = client.srv_name
         self._spin_until(client.service_is_ready, deadline, f"service {name}")
-        futures = [client.call_async(request)]
-
-        def answered() -> bool:
-            return any(f.done() for f in futures) or (settled is not None and settled())
-
+        future = client.call_async(request)
         try:
-            while not answered():
-                if time.monotonic() >= deadline:
-                    raise RosError(f"timed out waiting for {name} ({len(futures)} requests)")
-                try:
-                    resend_at = min(deadline, time.monotonic() + self._resend_s)
-                    self._spin_until(answered, resend_at, f"the answer of {name}")
-                except RosError:
-                    if time.monotonic() < deadline:
-                        futures.append(client.call_async(request))
+            self._spin_until(
+                lambda: future.done() or settled(), deadline, f"the answer of {name} or its effect"
+            )
         finally:
-            for f in futures:
-                if not f.done():
-                    client.remove_pending_request(f)
-        first = next((f for f in futures if f.done()), None)
-        if first is None:
-            return None, len(futures)
-        exc = first.exception()
+            if not future.done():
+                client.remove_pending_request(future)
+        if not future.done():
+            return None
+        exc = future.exception()
         if exc is not None:
             raise RosError(f"{name} failed: {exc}")
-        return first.result(), len(futures)
+        return future.result()
 
-    def _start_grasp(self, trial: int, deadline: float) -> int:
-        """start_grasp for `trial` or later, repeated while the controller reports no such
-        grasp; returns the trial the controller grasps."""
+    # ------------------------------------------------------------------ trials
+    def new_request_id(self) -> str:
+        """A request id no other client (nor an earlier one of this) uses."""
+        self._requests += 1
+        return f"{self._prefix}:{self._requests}"
+
+    def open_trial(
+        self, x: float | None = None, y: float | None = None, timeout: float = 10.0
+    ) -> int:
+        """A new trial on the sim (at start (x, y) m when given); returns its id, as
+        /trial/status reports it for this request's id. InputError if the sim refuses
+        the start, RosError if it refuses the trial."""
+        deadline = time.monotonic() + timeout
+        request_id = self.new_request_id()
+        request = SetParametersAtomically.Request()
+        params: list[tuple[str, Any]] = []
+        if x is not None and y is not None:
+            params = [("x_i", float(x)), ("y_i", float(y))]
+        params.append((TRIAL_REQUEST, request_id))
+        request.parameters = [Parameter(n, value=v).to_parameter_msg() for n, v in params]
+        response = self._call(self._params, request, deadline, lambda: request_id in self._opened)
+        if response is not None and not response.result.successful:
+            reason = str(response.result.reason)
+            if x is not None and y is not None and reason.startswith("x_i"):
+                raise InputError("x_i, y_i", (x, y), reason)
+            raise RosError(f"{self._params.srv_name} refused the trial: {reason}")
+        self._spin_until(
+            lambda: request_id in self._opened,
+            deadline,
+            f"{TRIAL_STATUS} of the trial opened for request {request_id}",
+        )
+        return self._opened[request_id]
+
+    def reset(self, timeout: float = 10.0) -> int:
+        """A new trial at the sim's current start; its id (see `open_trial`)."""
+        return self.open_trial(timeout=timeout)
+
+    def _start_grasp(self, trial: int, deadline: float) -> None:
+        """start_grasp for `trial`, sent once; a lost answer is read from /grasp/phase."""
 
         def started() -> bool:
             return self._driving >= trial or trial in self._outcomes
 
-        response, sent = self._call(self._start, Trigger.Request(), deadline, started)
-        if response is None:  # the grasp runs: only the answer was lost
-            return max(self._driving, trial)
-        match = _GRASPING.match(str(response.message))
-        if response.success and match is not None:
-            return int(match.group(1))
-        if response.success:
-            raise RosError(f"{self._start.srv_name} answered {response.message!r}: no trial id")
-        if sent > 1:  # an earlier request may have started it: its phase is on its way
-            try:
-                self._spin_until(started, min(deadline, time.monotonic() + self._resend_s), "")
-                return max(self._driving, trial)
-            except RosError:
-                pass
-        raise RosError(f"{self._start.srv_name} refused: {response.message}")
-
-    # ------------------------------------------------------------------ grasps
-    def set_start(self, x: float, y: float, timeout: float = 10.0) -> None:
-        """Set x_i, y_i (m) on the sim in one atomic call; InputError if it refuses them."""
-        deadline = time.monotonic() + timeout
-        request = SetParametersAtomically.Request()
-        request.parameters = [
-            Parameter("x_i", value=float(x)).to_parameter_msg(),
-            Parameter("y_i", value=float(y)).to_parameter_msg(),
-        ]
-        response, _ = self._call(self._params, request, deadline)
-        if not response.result.successful:
-            raise InputError("x_i, y_i", (x, y), response.result.reason)
-
-    def reset(self, timeout: float = 10.0) -> int:
-        """A new trial on the sim; returns its id. Sent again only while /trial/status
-        (latched: the sim's current trial is known first) shows no newer trial, so a reset
-        whose answer was lost is not repeated."""
-        deadline = time.monotonic() + timeout
-        self._spin_until(lambda: self._sim_trial > 0, deadline, f"{TRIAL_STATUS} of the sim")
-        before = self._sim_trial
-        response, _ = self._call(
-            self._reset, Trigger.Request(), deadline, lambda: self._sim_trial > before
-        )
-        if response is None:  # the new trial's status came, its answer did not
-            return self._sim_trial
-        if not response.success:
-            raise RosError(f"{self._reset.srv_name} refused: {response.message}")
-        message = str(response.message)
-        match = _TRIAL.match(message)
-        if match is None:
-            raise RosError(f"{self._reset.srv_name} answered {message!r}: no trial id")
-        return int(match.group(1))
+        response = self._call(self._start, Trigger.Request(), deadline, started)
+        if response is not None and not response.success:
+            raise RosError(f"{self._start.srv_name} refused: {response.message}")
+        self._spin_until(started, deadline, f"{self._controller} grasping trial {trial}")
+        if self._driving > trial and trial not in self._outcomes:
+            raise RosError(f"{self._controller} grasps trial {self._driving}, not {trial}")
 
     def grasp_at(self, x: float, y: float, timeout: float = 60.0) -> GraspResult:
-        """Grasp the disk starting at (x, y) m (frame `palm`); waits for the outcome."""
+        """Grasp the disk starting at (x, y) m (frame `palm`); waits for the outcome.
+        RosError when the trial was replaced before its end or reports another start."""
         if not (math.isfinite(x) and math.isfinite(y)):
             raise InputError("x_i, y_i", (x, y), "must be finite numbers in m")
         deadline = time.monotonic() + timeout
-        self.set_start(x, y, timeout)
-        trial = self.reset(max(0.0, deadline - time.monotonic()))
-        self._spin_until(
-            lambda: self._seen[0] >= trial,
-            deadline,
-            f"{self._controller} to see trial {trial}",
-        )
-        trial = self._start_grasp(trial, deadline)
+        trial = self.open_trial(x, y, timeout)
+
+        def seen() -> bool:
+            phase = self._phase
+            return phase is not None and (phase.sim_trial_id or 0) >= trial
+
+        self._spin_until(seen, deadline, f"{self._controller} to see trial {trial}")
+        self._start_grasp(trial, deadline)
         self._spin_until(lambda: trial in self._outcomes, deadline, f"the outcome of trial {trial}")
-        return self._outcomes[trial]
+        result = self._outcomes[trial]
+        if result.termination == "reset" or not result.starts_at((x, y)):
+            raise RosError(
+                f"trial {trial} (start ({x!r}, {y!r}) m) was replaced or reports another "
+                f"start: {result.termination}, start {result.start} ({result.reason})"
+            )
+        return result
 
     def close(self) -> None:
         """Destroy the clients and subscriptions this object created on the node."""
         for sub in self._subs:
             self._node.destroy_subscription(sub)
-        for client in (self._params, self._reset, self._start):
+        for client in (self._params, self._start):
             self._node.destroy_client(client)

@@ -28,6 +28,7 @@ from ..errors import InputError
 from ..model.engine import REASONS, Drive, classify_pose
 from ..model.params import JOINT_NAMES, GraspInputs
 from ..protocol import messages as m
+from ..protocol import status as ps
 from ..protocol.parameters import FIELDS, START_FIELDS, differing, inputs_from_values, to_ros
 from . import msgs as rm
 from .parameters import (
@@ -79,6 +80,7 @@ class GraspController(Node):
         self._adopting = False
         self._sim: dict[str, str] | None = None  # last /trial/status key-values
         self._trial = 0  # the trial being grasped (or opened)
+        self._request_id = ""  # the client's request id of that trial (protocol.status)
         self._trial_inputs = self._inputs
         self._start_ns = 0
         self._answered_ns = -1
@@ -318,7 +320,8 @@ class GraspController(Node):
             "outcome": outcome,
             "reason": reason,
             "termination": termination,
-            "trial_id": self._trial,
+            ps.TRIAL_ID: self._trial,
+            ps.REQUEST_ID: self._request_id,
             "start_x": start.x_i,
             "start_y": start.y_i,
             "final_x": final[0],
@@ -353,8 +356,9 @@ class GraspController(Node):
             "finger_2": f2,
             "trial_id": self._trial,
             "stamp_ns": ns if ns >= 0 else self._last_ns,
-            "sim_trial_id": sim.get("trial_id", ""),
-            "sim_state": sim.get("state", ""),
+            ps.SIM_TRIAL_ID: sim.get(ps.TRIAL_ID, ""),
+            ps.SIM_STATE: sim.get(ps.STATE, ""),
+            ps.SIM_REQUEST_ID: sim.get(ps.REQUEST_ID, ""),
         }
         msg = rm.status("grasp_controller: phase", f"{f1}/{f2}", values)
         self._phase_pub.publish(msg)
@@ -366,13 +370,14 @@ class GraspController(Node):
         return response
 
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+        # A start is executed only on a READY trial: a repeated one is refused, never run twice.
+        sim = self._sim
         if self._state in (GRASPING, FINISHING):
             return self._refuse(
                 response, f"a grasp of trial {self._trial} is running; call ~/stop first"
             )
         if self._state == OPENING:
             return self._refuse(response, "the hand is opening; wait until it is open")
-        sim = self._sim
         if sim is None:
             return self._refuse(
                 response, f"no {m.TRIAL_STATUS} from gripper_sim yet: is sim_node running?"
@@ -396,6 +401,7 @@ class GraspController(Node):
         self._drive.reset()
         self._trial_inputs = inputs
         self._trial = trial
+        self._request_id = sim.get(ps.REQUEST_ID, "")
         self._start_ns = int(sim["trial_start_ns"])
         self._answered_ns = -1
         self._sent = (-1, b"")
@@ -444,6 +450,7 @@ class GraspController(Node):
             return response
         self._trial_inputs = inputs
         self._trial = int(sim["trial_id"])
+        self._request_id = sim.get(ps.REQUEST_ID, "")
         self._start_ns = 0
         self._open_best = float("inf")
         self._open_idle = 0

@@ -393,12 +393,18 @@ def _drive(
             dynamic_ncols=True,
             desc="ros-sweep",
         ) as bar:
-            for a, b in zip(result.starts.x, result.starts.y, strict=True):
+            previous = INITIAL_TRIAL
+            for k, (a, b) in enumerate(zip(result.starts.x, result.starts.y, strict=True)):
+                where = f"start {k + 1} of {result.starts.n} at ({a!r}, {b!r}) m"
                 t1 = time.monotonic()
                 try:
                     r = client.grasp_at(a, b, timeout=timeout)
+                except RosError as exc:
+                    raise RosError(f"{where}: {exc}") from None
                 finally:
                     result.wall_time += time.monotonic() - t1
+                _check_trial(where, r, previous + 1, client.latest_sim_trial)
+                previous = r.trial_id
                 result.trials.append(
                     SweepTrial(
                         x=a,
@@ -424,6 +430,19 @@ def _drive(
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def _check_trial(where: str, result: Any, expected: int, latest: int) -> None:
+    """RosError unless the grasp of `where` ran in trial `expected` (the sim's next trial
+    after the previous start's: no trial opened in between) and no later trial replaced it
+    (`latest`, the newest trial the sim has reported): the outcome is then that of
+    exactly this start, as `gripper-sim sgr` computes it."""
+    if result.trial_id != expected or latest != result.trial_id:
+        raise RosError(
+            f"{where}: its outcome came from trial {result.trial_id}, expected trial "
+            f"{expected} (the sim reports trial {latest}): a trial was replaced or opened by "
+            "someone else, so the sweep's outcomes would not be this grid's"
+        )
 
 
 def _wait_for_graph(

@@ -52,7 +52,13 @@ IDEMPOTENT = (
 
 
 def domain(offset: int) -> int:
-    """A ROS_DOMAIN_ID in 100..199 for one test module, offset from the run's own."""
+    """A ROS_DOMAIN_ID in 100..199 for one test module, offset from the run's own; with
+    GRIPPER_SIM_TEST_DOMAINS=<low>-<high> set (a range of ids reserved for this run on a
+    shared machine), one in that range instead."""
+    reserved = os.environ.get("GRIPPER_SIM_TEST_DOMAINS", "")
+    if reserved:
+        low, high = (int(part) for part in reserved.split("-"))
+        return low + offset % (high - low + 1)
     base = int(os.environ.get("ROS_DOMAIN_ID", "100"))
     return 100 + (base - 100 + offset) % 100
 
