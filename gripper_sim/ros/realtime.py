@@ -8,7 +8,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
 from ..live.pacing import TickLog, middleware_threads, period_stats, set_priority, sleep_until
+from . import msgs as rm
 
 __all__ = ["RESYNC_PERIODS", "RealtimeLoop", "set_thread_priority", "mode_priorities"]
 
@@ -78,15 +81,24 @@ class RealtimeLoop:
     def start(self) -> None:
         self._thread.start()
 
-    def report(self, values: dict[str, Any], recent: Any, period_ns: int) -> bool:
-        """Add the loop's counts and the period statistics of the `recent` tick starts to
-        `values` (/diagnostics); True when more than 0.1 % of the ticks were late."""
-        values["realtime_ticks"] = self.ticks.total
-        values["resyncs"] = self.resyncs
+    def diagnostics(
+        self, name: str, values: dict[str, Any], period_ns: int, warn: bool, stamp_ns: int
+    ) -> DiagnosticArray:
+        """/diagnostics: `values`, the loop's counts and the period statistics of the last
+        1000 ticks, WARN (when `warn`) if more than LATE_FRACTION of them were late; stamped
+        `stamp_ns` (sim time)."""
+        with self._lock:
+            recent = self.ticks.recent(1001)
+            values["realtime_ticks"] = self.ticks.total
+            values["resyncs"] = self.resyncs
         stats = period_stats(recent, period_ns)
         for key in ("p50_ms", "p99_ms", "max_ms", "late_fraction"):
             values[f"period_{key}"] = stats[key]
-        return bool(stats["late_fraction"] > LATE_FRACTION)
+        late = warn and stats["late_fraction"] > LATE_FRACTION
+        level = DiagnosticStatus.WARN if late else DiagnosticStatus.OK
+        msg = DiagnosticArray(status=[rm.status(name, "last 1000 ticks", values, level)])
+        msg.header.stamp = rm.stamp(stamp_ns)
+        return msg
 
     def wake(self) -> None:
         """Look at `period()` now (after a resume, a step or a mode change)."""

@@ -29,7 +29,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ..errors import InputError
-from ..model.params import JOINT_NAMES, GraspInputs
+from ..model.params import GraspInputs
 from ..model.session import ENDED, READY, RUNNING, TrialSession
 from ..protocol import messages as m
 from ..protocol import ticks as live
@@ -46,12 +46,11 @@ from .sim_parameters import (
     TRIAL_REQUEST,
     check_changes,
     publication_note,
-    request_refusal,
-    running_refusal,
+    trial_refusal,
     value_error,
 )
 from .sim_sinks import SimSinks
-from .sim_streams import SimStreams, parse_command, warm_up
+from .sim_streams import BAD_COMMAND, SimStreams, parse_command, warm_up
 from .spin import declare_executor_parameter, declare_typed, run_nodes
 
 __all__ = ["SimNode", "READY", "RUNNING", "ENDED", "main"]
@@ -84,18 +83,13 @@ class SimNode(Node):
         request = str(self._param(TRIAL_REQUEST))
         self._session = TrialSession(self._inputs, request=request)  # InputError: exit 2
         warm_up(self._inputs)  # before gc.freeze() in run_nodes
-        self._clock_ns = 0
-        self._trial_start_ns = 0
-        self._end_ns = 0
+        self._clock_ns = self._trial_start_ns = self._end_ns = 0  # sim time, ns
         self._dt_ns = 1
-        self._cmd: list[float] | None = None
-        self._cmd_ns = -1
-        self._cmd_used = True
-        self._published_ns = -1
-        self._published_wall = 0.0
+        self._cmd: list[float] | None = None  # the latest command, its stamp, whether used
+        self._cmd_ns, self._cmd_used = -1, True
+        self._published_ns, self._published_wall = -1, 0.0  # the latest state: stamp, wall s
         self._status_due = False
-        self._bad_commands = 0
-        self._lockstep_ticks = 0
+        self._bad_commands = self._lockstep_ticks = 0
         self._recorders = RecorderGate()
         self._controller_opening = False  # its /grasp/phase says it opens the hand
 
@@ -153,8 +147,7 @@ class SimNode(Node):
         self._check_publication_mode()
 
     def _check_publication_mode(self) -> None:
-        note = publication_note(self._mode)
-        if note is not None:
+        if (note := publication_note(self._mode)) is not None:
             self.get_logger().info(note)
 
     # ------------------------------------------------------------------ parameters
@@ -171,7 +164,7 @@ class SimNode(Node):
             )
             request = str(values.pop(TRIAL_REQUEST, "") or "")
             if why is None and request and request != self._session.request_id:
-                why = self._trial_request_refusal(request)  # the current's: answered
+                why = trial_refusal(self._session, request)  # the current's: answered
                 if why is None:
                     previous, self._inputs = self._inputs, inputs
                     try:
@@ -186,19 +179,6 @@ class SimNode(Node):
             if any(p.name in FIELDS for p in params):
                 self._publish_status()
         return SetParametersResult(successful=True)
-
-    def _trial_request_refusal(self, request: str) -> str | None:
-        """Why trial request `request` (not the current trial's) opens no trial (None: it
-        does): an earlier trial served it, or the current trial runs (lock held)."""
-        served = self._session.served(request)
-        if served is not None:
-            return request_refusal(request, served, self._session.trial_id)
-        return self._running_refusal()
-
-    def _running_refusal(self) -> str | None:
-        if self._session.state == RUNNING and not self._session.paused:
-            return running_refusal(self._session.trial_id)
-        return None
 
     def _apply_node_parameters(self, values: dict[str, Any]) -> None:
         if "real_time_factor" in values:
@@ -223,9 +203,7 @@ class SimNode(Node):
             self.get_logger().info(f"mode {self._mode}")
             self._check_publication_mode()
             self._publish_status()
-            if self._mode == "lockstep":
-                self._lockstep_try()
-            self._loop.wake()
+            self._wake_loops()
 
     # ------------------------------------------------------------------ trials
     def _start_trial(self, inputs: GraspInputs, request: str = "", *, first: bool = False) -> None:
@@ -297,21 +275,20 @@ class SimNode(Node):
     def _publish_diagnostics(self) -> None:
         """/diagnostics of the real-time loop, stamped in sim time like every message."""
         with self._lock:
-            values: dict[str, Any] = {"mode": self._mode, "trial_id": self._session.trial_id}
-            values["lockstep_ticks"] = self._lockstep_ticks
-            values["bad_commands"] = self._bad_commands
-            values["recorders"] = ",".join(
-                f"{name}{' (stale)' if r.stale else ''}"
-                for name, r in self._recorders.recorders.items()
-            )
-            values["recorder_waits"] = self._recorders.waits
-            sim_ns = max(self._clock_ns, 0)
-            recent, period = self._loop.ticks.recent(1001), self._period_ns()
-        late = self._loop.report(values, recent, period)
-        level = DiagnosticStatus.WARN if self._mode == "realtime" and late else DiagnosticStatus.OK
-        msg = DiagnosticArray(status=[rm.status(LOOP_NAME, "last 1000 ticks", values, level)])
-        msg.header.stamp = rm.stamp(sim_ns)
-        self._diag_pub.publish(msg)
+            gate = self._recorders
+            values: dict[str, Any] = {
+                "mode": self._mode,
+                "trial_id": self._session.trial_id,
+                "lockstep_ticks": self._lockstep_ticks,
+                "bad_commands": self._bad_commands,
+                "recorders": ",".join(
+                    f"{name}{' (stale)' if r.stale else ''}" for name, r in gate.recorders.items()
+                ),
+                "recorder_waits": gate.waits,
+            }
+            stamp_ns, period_ns = max(self._clock_ns, 0), self._period_ns()
+            warn = self._mode == "realtime"
+        self._diag_pub.publish(self._loop.diagnostics(LOOP_NAME, values, period_ns, warn, stamp_ns))
 
     # ------------------------------------------------------------------ commands
     def _on_command(self, data: bytes) -> None:
@@ -319,11 +296,7 @@ class SimNode(Node):
         with self._lock:
             if cmd is None:
                 self._bad_commands += 1
-                self.get_logger().warning(
-                    f"ignoring {m.JOINT_COMMANDS}: need 4 finite velocities for "
-                    f"{list(JOINT_NAMES)}",
-                    throttle_duration_sec=5.0,
-                )
+                self.get_logger().warning(BAD_COMMAND, throttle_duration_sec=5.0)
                 return
             if self._sinks:
                 self._sink_log(m.JOINT_COMMANDS, data, ns)
@@ -417,60 +390,47 @@ class SimNode(Node):
     # ------------------------------------------------------------------ services
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         with self._lock:
-            why = self._running_refusal()
+            why = trial_refusal(self._session)
             if why is not None:
-                response.success, response.message = False, why
-                return response
+                return _answer(response, False, why)
             try:
                 self._start_trial(self._inputs)
             except InputError as exc:
-                response.success = False
-                response.message = f"{exc.field} = {exc.value!r}: {exc.allowed}"
-                return response
-            inputs = self._session.inputs
-            response.success = True
-            response.message = (
-                f"trial {self._session.trial_id} ready: object at x={inputs.x_i!r} "
-                f"y={inputs.y_i!r} m (its id is in {m.TRIAL_STATUS} trial_id)"
-            )
-        return response
+                return _answer(response, False, f"{exc.field} = {exc.value!r}: {exc.allowed}")
+            x, y = self._session.inputs.x_i, self._session.inputs.y_i
+            trial = self._session.trial_id
+            return _answer(response, True, f"trial {trial} ready: object at x={x!r} y={y!r} m")
 
     def _on_pause(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         with self._lock:
             if not self._session.pause():
-                response.success, response.message = False, "already paused"
-                return response
+                return _answer(response, False, "already paused")
             self._publish_status()
-            response.success = True
-            response.message = f"paused at t={self._session.engine.t!r} s"
-        return response
+            return _answer(response, True, f"paused at t={self._session.engine.t!r} s")
 
     def _on_resume(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         with self._lock:
             if not self._session.resume():
-                response.success, response.message = False, "not paused"
-                return response
+                return _answer(response, False, "not paused")
             self._publish_status()
-            if self._mode == "lockstep":
-                self._lockstep_try()
-            self._loop.wake()
-            response.success, response.message = True, "resumed"
-        return response
+            self._wake_loops()
+            return _answer(response, True, "resumed")
 
     def _on_step(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         with self._lock:
             if not self._session.paused:
-                response.success = False
-                response.message = "not paused: ~/step runs ticks only while paused (~/pause)"
-                return response
+                why = "not paused: ~/step runs ticks only while paused (~/pause)"
+                return _answer(response, False, why)
             n = int(self._param("step_count"))
             budget = self._session.grant(n)
-            if self._mode == "lockstep":
-                self._lockstep_try()
-            self._loop.wake()
-            response.success = True
-            response.message = f"stepping {n} ticks ({budget} to go)"
-        return response
+            self._wake_loops()
+            return _answer(response, True, f"stepping {n} ticks ({budget} to go)")
+
+    def _wake_loops(self) -> None:
+        """Tick now if ticks may run again (lock held)."""
+        if self._mode == "lockstep":
+            self._lockstep_try()
+        self._loop.wake()
 
     # ------------------------------------------------------------------ controller
     def _on_phase(self, msg: DiagnosticStatus) -> None:
@@ -506,6 +466,11 @@ class SimNode(Node):
             with self._lock:
                 self._loop.ticks.save(path)
             self.get_logger().info(f"tick times written to {path}")
+
+
+def _answer(response: Trigger.Response, success: bool, message: str) -> Trigger.Response:
+    response.success, response.message = success, message
+    return response
 
 
 def _nodes() -> list[Node]:

@@ -13,6 +13,7 @@ from rclpy.parameter import Parameter
 
 from ..errors import InputError
 from ..model.params import GraspInputs
+from ..model.session import RUNNING, TrialSession
 from ..protocol.parameters import FIELDS, START_FIELDS
 from ..protocol.recorder_gate import window_error
 from .parameters import apply_changes, refusal
@@ -27,8 +28,7 @@ __all__ = [
     "TRIAL_REQUEST",
     "value_error",
     "check_changes",
-    "running_refusal",
-    "request_refusal",
+    "trial_refusal",
     "publication_note",
 ]
 
@@ -79,18 +79,23 @@ def check_changes(
     return inputs, {p.name: p.value for p in params}, None
 
 
-def running_refusal(trial_id: int) -> str:
-    return (
-        f"trial {trial_id} is running: it ends when both motors are off (grasp_controller "
-        "~/stop) or the object leaves the workspace; ~/pause first to abort it"
-    )
-
-
-def request_refusal(request: str, served: int, trial_id: int) -> str:
-    return (
-        f"{TRIAL_REQUEST} = {request!r}: trial {served} was opened for it already (now "
-        f"trial {trial_id}); use a new request id"
-    )
+def trial_refusal(session: TrialSession, request: str = "") -> str | None:
+    """Why a new trial (for the client's `request` id, not the current trial's) is not
+    opened now (None: it is): an earlier trial was opened for that request, or the
+    current trial runs (it ends first, or ~/pause aborts it)."""
+    served = session.served(request) if request else None
+    if served is not None:
+        return (
+            f"{TRIAL_REQUEST} = {request!r}: trial {served} was opened for it already (now "
+            f"trial {session.trial_id}); use a new request id"
+        )
+    if session.state == RUNNING and not session.paused:
+        return (
+            f"trial {session.trial_id} is running: it ends when both motors are off "
+            "(grasp_controller ~/stop) or the object leaves the workspace; ~/pause first "
+            "to abort it"
+        )
+    return None
 
 
 def publication_note(mode: str) -> str | None:

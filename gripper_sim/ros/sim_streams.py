@@ -26,7 +26,7 @@ from ..protocol.status import published_key
 from . import msgs as rm
 from .sim_sinks import SimSinks
 
-__all__ = ["PER_TRIAL_TOPICS", "SimStreams", "parse_command", "warm_up"]
+__all__ = ["PER_TRIAL_TOPICS", "BAD_COMMAND", "SimStreams", "parse_command", "warm_up"]
 
 #: Every topic sim_node publishes per trial, with its message type and QoS (None: DATA_QOS).
 _STREAMS: tuple[tuple[str, Any, Any], ...] = (
@@ -43,6 +43,7 @@ _STREAMS: tuple[tuple[str, Any, Any], ...] = (
     (m.TRIAL_ID, UInt32, rm.latched_qos(1)),
 )
 PER_TRIAL_TOPICS: tuple[str, ...] = tuple(topic for topic, _, _ in _STREAMS)
+BAD_COMMAND = f"ignoring {m.JOINT_COMMANDS}: need 4 finite velocities for {list(JOINT_NAMES)}"
 
 
 def warm_up(inputs: GraspInputs) -> None:
