@@ -331,7 +331,7 @@ def test_lost_commands_are_sent_again_and_the_trial_equals_simulate(
         relay = _relayed_nodes(procs, probe)
         relay.drop = {0, 100}
         client = GraspClient(probe.node, executor=probe.executor)
-        client.set_start(x, y)
+        client.open_trial(x, y, timeout=TIMEOUT)  # the services answer before the relay drops
         relay.armed = True
         result = client.grasp_at(x, y, timeout=TIMEOUT)
         probe.spin_until(
