@@ -38,7 +38,8 @@ from std_srvs.srv import Trigger
 
 REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "gripper_sim.params.yaml"
-TIMEOUT = 120.0  # s: discovery, start-up (a cold numba cache compiles for ~15 s), a grasp
+TIMEOUT = 600.0  # s: discovery, start-up (a cold numba cache compiles for ~15 s; at load 25 a
+# node took over 120 s to import rclpy), a grasp: a bound on failure, never a wait
 RESEND_S = 5.0  # s without an answer before a parameter request is sent again
 #: Services whose request may be repeated (the same parameters set twice, read twice).
 IDEMPOTENT = (
