@@ -177,9 +177,12 @@ def test_counts_in_the_final_status_equal_what_was_published(graph: Graph) -> No
         later = graph.statuses(following)[0].trial_start_ns
         got = sum(start_ns <= ns < later for ns in graph.stamps(topic))
         assert got == ended.published[topic], topic
-    # counts grow with the trial: each status counts what came before it
-    counts = [s.published[m.JOINT_STATES] for s in graph.statuses(trial)]
-    assert counts == sorted(counts) and counts[0] >= 1
+    # counts grow with the trial: each status counts what came before it (the first one:
+    # the trial's /trial_id and scene, before its first state)
+    statuses = graph.statuses(trial)
+    counts = [s.published[m.JOINT_STATES] for s in statuses]
+    assert counts == sorted(counts) and counts[-1] == ended.published[m.JOINT_STATES]
+    assert statuses[0].published[m.TRIAL_ID] == statuses[0].published[m.MARKERS] == 1
 
 
 def test_diagnostics_in_sim_time_and_clock_for_late_joiners(graph: Graph) -> None:
