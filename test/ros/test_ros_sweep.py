@@ -37,8 +37,10 @@ CLI = "import sys; from gripper_sim.cli import main; sys.exit(main())"
 
 
 def _cli(
-    *args: str, env: dict[str, str], timeout: float = 300.0
+    *args: str, env: dict[str, str], timeout: float = 900.0
 ) -> subprocess.CompletedProcess[str]:
+    """A bound on failure only: under the standard load beside a machine at load 20,
+    sgr-from-bags with its plots took over 300 s."""
     return subprocess.run(
         [sys.executable, "-c", CLI, *args],
         env=env,
