@@ -24,6 +24,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from ..protocol import messages as m
+from ..protocol.status import PUBLISHED_PREFIX, published_counts
 
 __all__ = [
     "PUBLISHED_PREFIX",
@@ -36,26 +37,11 @@ __all__ = [
 ]
 
 #: Key prefix of the simulator's per-topic counts in /trial/status.
-PUBLISHED_PREFIX = "published:"
 #: Topics the simulator publishes at every tick, stamped with its sim time.
 GAP_TOPICS = frozenset({m.JOINT_STATES})
 #: The recorder's own status topic, in every bag it writes (diagnostic_msgs/DiagnosticStatus).
 STATUS_TOPIC = "/recorder/status"
 STATUS_NAME = "gripper_sim recorder"
-
-
-def published_counts(values: Mapping[str, str]) -> dict[str, int]:
-    """The `published:<topic>` counts of a /trial/status's key-values ({} if it has none;
-    a value that is not a non-negative decimal integer is left out)."""
-    out: dict[str, int] = {}
-    for key, value in values.items():
-        if not key.startswith(PUBLISHED_PREFIX):
-            continue
-        topic = key[len(PUBLISHED_PREFIX) :]
-        text = value.strip()
-        if topic.startswith("/") and text.isdecimal():
-            out[topic] = int(text)
-    return out
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,8 @@ from std_srvs.srv import Trigger
 
 REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "gripper_sim.params.yaml"
-TIMEOUT = 120.0  # s: discovery, start-up (a cold numba cache compiles for ~15 s), a grasp
+TIMEOUT = 600.0  # s: discovery, start-up (a cold numba cache compiles for ~15 s; at load 25 a
+# node took over 120 s to import rclpy), a grasp: a bound on failure, never a wait
 RESEND_S = 5.0  # s without an answer before a parameter request is sent again
 #: Services whose request may be repeated (the same parameters set twice, read twice).
 IDEMPOTENT = (
@@ -52,7 +53,13 @@ IDEMPOTENT = (
 
 
 def domain(offset: int) -> int:
-    """A ROS_DOMAIN_ID in 100..199 for one test module, offset from the run's own."""
+    """A ROS_DOMAIN_ID in 100..199 for one test module, offset from the run's own; with
+    GRIPPER_SIM_TEST_DOMAINS=<low>-<high> set (a range of ids reserved for this run on a
+    shared machine), one in that range instead."""
+    reserved = os.environ.get("GRIPPER_SIM_TEST_DOMAINS", "")
+    if reserved:
+        low, high = (int(part) for part in reserved.split("-"))
+        return low + offset % (high - low + 1)
     base = int(os.environ.get("ROS_DOMAIN_ID", "100"))
     return 100 + (base - 100 + offset) % 100
 
