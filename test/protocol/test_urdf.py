@@ -8,6 +8,7 @@ from __future__ import annotations
 import io
 import math
 import xml.etree.ElementTree as ET
+from typing import Any
 
 import numpy as np
 import pytest
@@ -49,12 +50,20 @@ def _point(robot: yourdfpy.URDF, frame: str, x: float) -> np.ndarray:
     return (transform @ np.array([x, 0.0, 0.0, 1.0]))[:3]
 
 
+def _set_joints(robot: Any, q: list[float]) -> None:
+    """Set the joint angles q (rad). yourdfpy skips an update whose configuration is
+    np.allclose to the current one (a change below ~1e-8 rad from 0 is dropped), so the
+    angles are first set far away and then to q."""
+    robot.update_cfg(dict(zip(JOINT_NAMES, [v + 1.0 for v in q], strict=True)))
+    robot.update_cfg(dict(zip(JOINT_NAMES, q, strict=True)))
+
+
 @settings(max_examples=60, deadline=None)
 @given(geometry, angles)
 def test_forward_kinematics_equals_core_geometry(dims: dict[str, float], q: list[float]) -> None:
     inputs = GraspInputs(**dims, y_i=0.01)  # a new geometry each example: a new URDF
     robot = _robot(inputs)
-    robot.update_cfg(dict(zip(JOINT_NAMES, q, strict=True)))
+    _set_joints(robot, q)
     seg = np.zeros((5, 5))
     body_segments(pack_params(inputs), np.array(q), seg)
     lengths = {"link_A": inputs.L_L, "link_B": inputs.L_L, "link_C": inputs.L_U}
@@ -79,7 +88,7 @@ def test_urdf_frames_equal_the_tf_tree(dims: dict[str, float], q: list[float]) -
     the URDF's frames: same parents, same poses."""
     inputs = GraspInputs(**dims, y_i=0.01)
     robot = _robot(inputs)
-    robot.update_cfg(dict(zip(JOINT_NAMES, q, strict=True)))
+    _set_joints(robot, q)
     for child, parent, x, y, yaw in scene.link_transforms(inputs.P, inputs.L_L, q):
         assert scene.FRAME_PARENTS[child] == parent
         transform = robot.get_transform(frame_to=child, frame_from=parent)
