@@ -1,8 +1,8 @@
 """`gripper-sim live`: run grasps paced in real time and serve them live to Foxglove.
 
-The trial is the engine's (`Engine` stepped under the `Drive` that grasp_controller runs,
-in run_trial's order: drive update, motors off?, time cap?, step, left the workspace?),
-so it ends exactly as `gripper-sim simulate` with the same inputs. Every tick is paced to
+The trial is a `TrialSession` ticked under the `Drive` that grasp_controller runs (the one
+copy of the trial's end rules, `core.trial.trial_tick`, that simulate() runs too), so it
+ends exactly as `gripper-sim simulate` with the same inputs. Every tick is paced to
 dt / --real-time-factor of wall time and its messages (the ones sim_node publishes, plus
 /tf) go to a Foxglove WebSocket server on loopback (gripper_sim.live.server); the scene
 (/tf, /hand/markers, /contact/markers, /joint_limits) and /trial_id are latched, so a
@@ -170,19 +170,17 @@ def serve_trial(
     """Run one grasp from `inputs`, its first state stamped `start_ns` (sim time), one
     tick every dt / real_time_factor of wall time, every state served on `view` (after
     `announce_trial`, unless `announce` is False: the caller did it)."""
-    from ..core import layout as L
-    from ..core.trial import max_steps
     from ..live.pacing import sleep_until
-    from ..model.engine import REASONS, Drive, Engine, pack_params
+    from ..model.engine import Drive
     from ..model.params import BODY_NAMES
+    from ..model.session import ENDED, TrialSession
     from ..protocol import messages as m
     from ..protocol import scene
     from ..protocol import ticks as live
 
-    engine = Engine(inputs)
-    engine.reset()
+    session = TrialSession(inputs, first_id=trial_id)  # the one trial loop (its tick)
+    engine = session.engine
     drive = Drive(inputs)
-    n_max = int(max_steps(pack_params(inputs)))
     dt_ns = round(inputs.dt * 1e9)
     period = max(1, round(dt_ns / real_time_factor))
     marker_ns = round(1e9 / marker_rate) if marker_rate > 0.0 else 0
@@ -192,8 +190,6 @@ def serve_trial(
     ns = start_ns
     next_marker = start_ns
     last_mask = 0
-    k = 0
-    termination = "running"
     wall0 = time.perf_counter_ns()
     deadline = wall0
     while True:
@@ -210,25 +206,17 @@ def serve_trial(
         ):
             view.log(topic, typename, data, ns)
         last_mask = mask
-        if termination != "running":
+        if session.state == ENDED:  # after a last step out of the workspace: served
             break
         cmd = drive.update(engine.q, engine.effort)
-        if drive.motors_off:
-            termination = "motors_off"
-            break
-        if k >= n_max:
-            termination = "time_cap"
-            break
         deadline += period
         now = time.perf_counter_ns()
         if now - deadline > _RESYNC_PERIODS * period:
             deadline = now
         sleep_until(deadline)
-        engine.step(cmd)
-        k += 1
+        if not session.tick(cmd.tolist()):
+            break  # motors off or the time cap: no step, the state served is the last
         ns += dt_ns
-        if engine.outside_workspace():
-            termination = "left_workspace"  # the state after the step is served, then stop
     if marker_ns and text is None:  # the final state's arrows and phases, for late joiners
         text = live.contact_text(live.phase_text(*drive.phases), engine.contact)
         for topic, typename, data in live.tick_messages(
@@ -236,11 +224,8 @@ def serve_trial(
         ):
             if topic in (scene.CONTACT_MARKERS, m.JOINT_LIMITS):
                 view.log(topic, typename, data, ns)
-    outcome, reason, contacts = engine.classify()
-    if termination == "left_workspace":
-        outcome, reason = "failed", REASONS[L.REASON_LEFT_WORKSPACE]
-    elif termination == "time_cap":
-        outcome, reason = "failed", REASONS[L.REASON_TIME_CAP]
+    outcome, reason, contacts = session.result()
+    termination, k = session.termination, session.steps
     return LiveTrial(
         trial_id=trial_id,
         outcome=outcome,
