@@ -44,8 +44,6 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 
 DEFAULT_STEP_OVER_S = 0.0125  # Delta / S (section 5)
-#: Kept only for gripper_sim.bags.manifest (edited elsewhere); use engine.OUTCOMES.
-OUTCOME_NAMES = tuple(OUTCOMES.values())
 
 
 def workspace_area(inputs: GraspInputs) -> float:

@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..analysis.sgr import OUTCOME_NAMES, GridSpec, grid_starts
+from ..analysis.sgr import GridSpec, grid_starts
 from ..errors import InputError
+from ..model.engine import OUTCOMES
 from ..model.params import GraspInputs
 
 __all__ = [
@@ -146,7 +147,7 @@ class SweepResult:
     @property
     def counts(self) -> dict[str, int]:
         """Outcomes of the trials run, and the interfering starts skipped."""
-        out = dict.fromkeys(OUTCOME_NAMES, 0)
+        out = dict.fromkeys(OUTCOMES.values(), 0)
         for t in self.trials:
             out[t.outcome] = out.get(t.outcome, 0) + 1
         out["interfering"] = self.starts.n_interfering
