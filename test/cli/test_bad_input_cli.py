@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 from bad_input_checks import CLI, cli_env, last_line, one_line, run_cli
+from signals import default_sigint
 
 from gripper_sim.cli import main
 
@@ -182,7 +183,12 @@ def _interrupt_after(argv: list[str], cwd: Path, ready: str) -> tuple[int, str, 
     """Start `gripper-sim argv`, send SIGINT once a stderr line holds `ready`; (exit
     status, stderr, seconds from SIGINT to the end, seconds to each stderr line)."""
     proc = subprocess.Popen(
-        [*CLI, *argv], cwd=cwd, env=cli_env(), stderr=subprocess.PIPE, text=True
+        [*CLI, *argv],
+        cwd=cwd,
+        env=cli_env(),
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=default_sigint,  # as a terminal's Ctrl-C finds it, however pytest runs
     )
     assert proc.stderr is not None
     t0 = time.monotonic()

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
+from signals import default_sigint
 
 from gripper_sim.errors import InputError
 from gripper_sim.live import wire
@@ -447,7 +448,9 @@ def test_cli_live_serves_a_trial(clients: list[FoxgloveClient]) -> None:
     every advertised channel carries data; Ctrl-C closes with a close frame (1001)."""
     argv = [sys.executable, "-c", CLI, "live", "--x", "0.05", "--y", "0.08"]
     argv += ["--port", "0", "--json", "--real-time-factor", "4"]
-    proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        argv, cwd=REPO, stdout=subprocess.PIPE, text=True, preexec_fn=default_sigint
+    )
     try:
         assert proc.stdout is not None
         first = json.loads(proc.stdout.readline())
@@ -528,7 +531,9 @@ def test_cli_late_joiner_gets_the_last_state(clients: list[FoxgloveClient]) -> N
     can place every marker; Ctrl-C then closes it with a close frame (1001)."""
     argv = [sys.executable, "-c", CLI, "live", "--x", "0.05", "--y", "0.08", "--no-wait"]
     argv += ["--port", "0", "--json", "--real-time-factor", "8"]
-    proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        argv, cwd=REPO, stdout=subprocess.PIPE, text=True, preexec_fn=default_sigint
+    )
     try:
         assert proc.stdout is not None
         first = json.loads(proc.stdout.readline())
