@@ -17,11 +17,12 @@ import signal
 import stat
 import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from ros_helpers.graph import TIMEOUT, Probe
+from signals import default_sigint
 
 pytestmark = pytest.mark.ros
 
@@ -31,9 +32,6 @@ PACKAGE = "gripper_sim"
 SOURCE_ENTRIES = ("package.xml", "setup.py", "setup.cfg", "resource", "gripper_sim", "config")
 NODES = ("sim_node", "grasp_controller", "recorder")
 EXECUTABLES = (*NODES, "gripper-sim")
-
-RUN_BEFORE_SIGINT_S = 3.0
-EXIT_AFTER_SIGINT_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -155,10 +153,15 @@ def test_ament_index_finds_the_install(workspace: Workspace) -> None:
 
 @pytest.mark.parametrize("name", NODES)
 def test_node_exits_cleanly_on_sigint(workspace: Workspace, name: str, tmp_path: Path) -> None:
+    """Ctrl-C of a running node (one the ROS graph shows): exit status 0. The signal is
+    sent once the node is up, however long its imports take on a busy machine (a SIGINT
+    during Python's imports is the interpreter's, not the node's)."""
     exe = workspace.lib_dir / name
     assert exe.is_file(), f"{exe} missing"
     out_path = tmp_path / f"{name}.out"
     status: int | None = None
+    early: int | None = None
+    probe = Probe(int(os.environ["ROS_DOMAIN_ID"]), "sigint_probe")
     with out_path.open("w", encoding="utf-8") as out:
         # `exec` so the node itself (not bash) receives the SIGINT.
         proc = subprocess.Popen(
@@ -166,23 +169,29 @@ def test_node_exits_cleanly_on_sigint(workspace: Workspace, name: str, tmp_path:
             cwd=tmp_path,
             stdout=out,
             stderr=subprocess.STDOUT,
+            preexec_fn=default_sigint,
         )
         try:
-            deadline = time.monotonic() + RUN_BEFORE_SIGINT_S
-            while time.monotonic() < deadline and proc.poll() is None:
-                time.sleep(0.1)
+
+            def up() -> bool:
+                return proc.poll() is not None or bool(
+                    set(probe.node.get_node_names()) - {"sigint_probe"}
+                )
+
+            probe.spin_until(up, TIMEOUT, f"{name} in the ROS graph")
             early = proc.poll()
             if early is None:
                 proc.send_signal(signal.SIGINT)
                 try:
-                    status = proc.wait(timeout=EXIT_AFTER_SIGINT_S)
+                    status = proc.wait(timeout=TIMEOUT)  # a bound on failure only
                 except subprocess.TimeoutExpired:
                     status = None
         finally:
+            probe.close()
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
     output = out_path.read_text(encoding="utf-8", errors="replace")
-    assert early is None, f"{name} exited by itself with status {early} within 3 s:\n{output}"
-    assert status is not None, f"{name} still running {EXIT_AFTER_SIGINT_S} s after SIGINT"
+    assert early is None, f"{name} exited by itself with status {early}:\n{output}"
+    assert status is not None, f"{name} still running {TIMEOUT} s after SIGINT"
     assert status == 0, f"{name} exited with status {status} on SIGINT (want 0):\n{output}"
