@@ -22,6 +22,7 @@ from typing import Any
 import pytest
 from ros_helpers.bag_clock import stamp_mismatches
 from ros_helpers.load import StandardLoad
+from signals import default_sigint
 
 from gripper_sim import cli
 from gripper_sim.bags.tools import bag_topic_counts, read_bag_messages
@@ -57,7 +58,9 @@ class Procs:
     def start(self, name: str, argv: list[str]) -> subprocess.Popen[bytes]:
         out, err = self.tmp / f"{name}.out", self.tmp / f"{name}.err"
         with out.open("wb") as fo, err.open("wb") as fe:
-            proc = subprocess.Popen(argv, cwd=REPO, env=_env(), stdout=fo, stderr=fe)
+            proc = subprocess.Popen(
+                argv, cwd=REPO, env=_env(), stdout=fo, stderr=fe, preexec_fn=default_sigint
+            )
         self.procs.append(proc)
         self.logs[proc.pid] = (out, err)
         return proc

@@ -11,6 +11,7 @@ import sys
 
 import pytest
 from ros_helpers.graph import domain, node_env
+from signals import default_sigint
 
 pytestmark = pytest.mark.ros
 
@@ -38,6 +39,7 @@ def _run(mode: str) -> subprocess.CompletedProcess[str]:
         text=True,
         timeout=120,
         check=False,
+        preexec_fn=default_sigint,  # the child's own SIGINT must reach its handler
     )
 
 

@@ -34,6 +34,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
+from signals import default_sigint
 from std_srvs.srv import Trigger
 
 REPO = Path(__file__).resolve().parents[2]
@@ -92,6 +93,7 @@ class NodeProcs:
                 env=node_env(self.domain_id),
                 stdout=out,
                 stderr=subprocess.STDOUT,
+                preexec_fn=default_sigint,  # Ctrl-C reaches it however pytest was started
             )
         self.procs.append(proc)
         self._logs[proc.pid] = log
