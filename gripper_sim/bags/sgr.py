@@ -27,6 +27,7 @@ from ..core import layout as L
 from ..errors import InputError
 from ..model.engine import REASONS
 from ..model.params import BODY_NAMES, GraspInputs
+from ..protocol.parameters import STRING_FIELDS
 from .manifest import MANIFEST_NAME, read_manifest, sweep_starts
 
 __all__ = [
@@ -49,13 +50,6 @@ TRIAL_TOPIC = "/trial_id"
 ON_GRID_TOL = 1e-6
 _REASON_CODES = {text: code for code, text in REASONS.items()}
 _FIELDS = tuple(f.name for f in dataclasses.fields(GraspInputs))
-_STRING_FIELDS = (
-    "torque_reference",
-    "first_contact",
-    "end_shape_lower",
-    "end_shape_upper",
-    "finger_interference",
-)
 
 
 @dataclass(frozen=True)
@@ -93,7 +87,7 @@ def _inputs_of(values: dict[str, str]) -> GraspInputs | None:
         text = values.get("input." + name)
         if text is None:
             return None
-        if name in _STRING_FIELDS:
+        if name in STRING_FIELDS:
             data[name] = text
         elif text == "":
             data[name] = None

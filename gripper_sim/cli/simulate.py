@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
 from ..model.params import FIELD_UNITS, GraspInputs, load_inputs, unknown_input
+from ..protocol.parameters import STRING_FIELDS
 from .guards import writable_dir, write_failure
 
 if TYPE_CHECKING:
@@ -78,13 +79,6 @@ _ALIASES: dict[str, tuple[str, ...]] = {
     "T": ("T_A", "T_B", "T_C", "T_D"),
 }
 _ALIAS_UNITS = {"omega": "rad/s", "E": "length", "T": "N m"}
-_STRING_FIELDS = (
-    "first_contact",
-    "torque_reference",
-    "end_shape_lower",
-    "end_shape_upper",
-    "finger_interference",
-)
 _OPTIONAL_FIELDS = ("F_r", "mass")
 _NONE_WORDS = ("none", "null", "~", "")
 
@@ -218,7 +212,7 @@ def _expand(name: str, value: Any) -> dict[str, Any]:
 
 
 def _parse_set_value(name: str, text: str) -> Any:
-    if name in _STRING_FIELDS:
+    if name in STRING_FIELDS:
         return text
     if text.strip().lower() in _NONE_WORDS:
         return None

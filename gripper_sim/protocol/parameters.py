@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..errors import InputError
-from ..model.params import FIELD_UNITS, GraspInputs
+from ..model.params import CHOICES, FIELD_UNITS, GraspInputs
 
 __all__ = [
     "FIELDS",
@@ -36,15 +36,8 @@ FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(GraspInputs))
 START_FIELDS: frozenset[str] = frozenset({"x_i", "y_i"})
 #: Fields whose `None` is written 0.0 on the ROS side.
 OPTIONAL_FIELDS: frozenset[str] = frozenset({"F_r", "mass"})
-STRING_FIELDS: frozenset[str] = frozenset(
-    {
-        "torque_reference",
-        "first_contact",
-        "end_shape_lower",
-        "end_shape_upper",
-        "finger_interference",
-    }
-)
+#: Fields whose values are words (each with its choices in model.params.CHOICES).
+STRING_FIELDS: frozenset[str] = frozenset(CHOICES)
 
 _UNIT = {"length": "m", "angle": "rad"}
 

@@ -13,6 +13,7 @@ from typing import Any, Literal
 
 from ...errors import InputError
 from ...model.params import FIELD_UNITS
+from ...protocol.parameters import STRING_FIELDS
 
 #: A swept value: a number (SI), a string (first_contact, torque_reference) or None
 #: (F_r or mass unset).
@@ -20,13 +21,6 @@ Value = float | str | None
 
 MAX_POINTS = 100_000  # the largest cross product a sweep may have
 
-_STRING_FIELDS = (
-    "first_contact",
-    "torque_reference",
-    "end_shape_lower",
-    "end_shape_upper",
-    "finger_interference",
-)
 _OPTIONAL_FIELDS = ("F_r", "mass")
 _NONE_WORDS = ("none", "null")
 
@@ -198,7 +192,7 @@ def _field_quantity(name: str) -> Quantity:
         fields, unit = ALIASES[name]
         return Quantity(name, "alias", unit, fields, f"sets {', '.join(fields)}")
     unit = FIELD_UNITS[name]
-    numeric = name not in _STRING_FIELDS
+    numeric = name not in STRING_FIELDS
     return Quantity(name, "field", unit, (name,), "GraspInputs field", numeric=numeric)
 
 
