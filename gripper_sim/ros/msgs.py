@@ -30,6 +30,12 @@ def latched_qos(depth: int = 1) -> QoSProfile:
     )
 
 
+#: /clock: per tick like the data (a reliable KEEP_LAST writer drops what a lagging reader
+#: has not acknowledged once `depth` newer samples exist, so depth 1 lost clocks even in
+#: lockstep), and transient-local so that a late joiner gets the newest sim time.
+CLOCK_QOS = latched_qos(DATA_QOS.depth)
+
+
 def stamp(ns: int) -> Time:
     """builtin_interfaces/Time of an integer time in nanoseconds."""
     return Time(sec=ns // _NS, nanosec=ns % _NS)

@@ -778,11 +778,12 @@ class Recorder(Node):
         counts = {t: n for t, n in bag.file.counts.items() if t != LOSS_TOPIC}
         detail = ", ".join(f"{k}: {v}" for k, v in sorted(counts.items()))
         lost = bag.loss.lost(final=True)
-        said = f"; LOST {lost}" if lost else ""
-        log = self.get_logger()
-        (log.warning if lost else log.info)(
-            f"closed {bag.path}: {sum(counts.values())} messages ({detail}){said}"
-        )
+        said = f"closed {bag.path}: {sum(counts.values())} messages ({detail})"
+        # two call sites: rclpy refuses one call site logging at two severities
+        if lost:
+            self.get_logger().warning(f"{said}; LOST {lost}")
+        else:
+            self.get_logger().info(said)
         self._bags_written.append((bag.path, counts))
 
     def drain(self, max_s: float = 0.5) -> int:

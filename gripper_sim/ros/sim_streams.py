@@ -32,7 +32,7 @@ __all__ = ["PER_TRIAL_TOPICS", "BAD_COMMAND", "SimStreams", "parse_command", "wa
 #: Every topic sim_node publishes per trial, with its message type and QoS (None: DATA_QOS).
 _STREAMS: tuple[tuple[str, Any, Any], ...] = (
     (m.JOINT_STATES, JointState, None),
-    (m.CLOCK, Clock, rm.latched_qos(1)),  # late joiners read the current sim time
+    (m.CLOCK, Clock, rm.CLOCK_QOS),  # late joiners read the current sim time
     (m.OBJECT_POSE, PoseStamped, None),
     (m.OBJECT_TWIST, TwistStamped, None),
     (m.CONTACT_STATE, UInt8, None),

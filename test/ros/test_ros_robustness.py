@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.serialization import deserialize_message
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from ros_helpers.graph import PARAMS, TIMEOUT, NodeProcs, Probe, domain
 from ros_helpers.load import StandardLoad
 from sensor_msgs.msg import JointState
@@ -123,11 +124,6 @@ def _stamp_of(topic: str, msg: Any) -> int | None:
     return int(nanoseconds(header.stamp)) if header is not None else None
 
 
-@pytest.mark.skip(
-    reason="issue 9, open: after this stop's merges, lockstep with the recorder NODE "
-    "stalls mid-grasp under the standard load (clean-clone run: trial 1 stopped at 859 "
-    "ticks, no outcome, for the whole 600 s bound); sim_node-recorded sweeps pass"
-)
 def test_lockstep_trials_through_the_nodes_land_in_their_own_bags(
     procs: NodeProcs, tmp_path: Path, standard_load: StandardLoad
 ) -> None:
@@ -148,7 +144,11 @@ def test_lockstep_trials_through_the_nodes_land_in_their_own_bags(
 
         def recorded() -> bool:  # the recorder subscribes to every topic the nodes publish
             node = probe.node
-            topics = [t for t, _ in node.get_topic_names_and_types() if t.startswith(TOPICS)]
+            topics = [  # hidden ones (the action's /grasp_controller/.../_action/...) not
+                t  # recorded by default, as in rosbag2
+                for t, _ in node.get_topic_names_and_types()
+                if t.startswith(TOPICS) and not topic_or_service_is_hidden(t)
+            ]
             return len(topics) >= 15 and all(
                 "recorder" in {i.node_name for i in node.get_subscriptions_info_by_topic(t)}
                 for t in topics
@@ -199,6 +199,9 @@ def test_lockstep_trials_through_the_nodes_land_in_their_own_bags(
             return None
         return max((t for t, s in starts_ns.items() if s <= stamp), default=min(starts_ns))
 
+    for trial, messages in content.items():  # lossless, and the bag says so
+        reports = [_values(m) for t, _, _, m in messages if t == "/recorder/status"]
+        assert reports and reports[-1]["complete"] == "true", (trial, reports[-1:])
     checked = 0
     for trial, messages in content.items():
         wrong = [

@@ -143,11 +143,6 @@ def test_every_trial_bag_carries_a_resolvable_scene(sweep: Sweep) -> None:
     _check_bags(sweep)
 
 
-@pytest.mark.skip(
-    reason="issue 9, open: after this stop's merges, lockstep with the recorder NODE "
-    "stalls mid-grasp under the standard load (clean-clone run: trial 1 stopped at 859 "
-    "ticks, no outcome, for the whole 600 s bound); sim_node-recorded sweeps pass"
-)
 def test_a_sweep_recorded_by_the_recorder_node_is_as_complete(node_sweep: Sweep) -> None:
     """The same grid recorded by the recorder node (from DDS, not in sim_node): every
     tick of every grasp in its bag, and the SGR from the bags equals compute_sgr."""

@@ -45,10 +45,9 @@ STAMPED: dict[str, Any] = {
     **{m.contact_point_topic(b): PointStamped for b in BODY_NAMES},
 }
 
-#: Counted exactly by a reliable reader. /clock is latched with depth 1 (a late joiner
-#: reads the current time): its writer keeps only the newest, so a reader that falls
-#: behind may miss some; it gets the newest one (tested below).
-EXACT = tuple(t for t in STAMPED if t != m.CLOCK)
+#: Counted exactly by a reliable reader: /clock too (transient-local for late joiners,
+#: with the data topics' depth so that a reader that falls behind misses none).
+EXACT = tuple(STAMPED)
 
 
 @dataclass
@@ -193,5 +192,9 @@ def test_diagnostics_in_sim_time_and_clock_for_late_joiners(graph: Graph) -> Non
         assert nanoseconds(msg.header.stamp) <= last_clock  # sim time, not wall time
     late: list[Clock] = []
     probe.node.create_subscription(Clock, m.CLOCK, late.append, latched_qos(1))
-    probe.spin_until(lambda: bool(late), TIMEOUT, "/clock for a late joiner")
-    assert nanoseconds(late[0].clock) == last_clock
+    probe.spin_until(  # its history up to the newest (the sim is idle: nothing newer)
+        lambda: bool(late) and nanoseconds(late[-1].clock) == last_clock,
+        TIMEOUT,
+        "/clock for a late joiner",
+    )
+    assert all(nanoseconds(c.clock) <= last_clock for c in late)
