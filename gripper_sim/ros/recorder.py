@@ -86,8 +86,8 @@ from ..bags.loss import STATUS_TOPIC as LOSS_TOPIC
 from ..bags.router import Message, TrialRouter, stamp_ns
 from ..bags.tf_synth import SOURCE_TOPICS as TF_SOURCES
 from ..bags.tf_synth import TfSynthesizer
-from ..bags.writer import BagError, BagExistsError, BagFile, definition, to_bag_qos, typestore
-from ..errors import GripperSimError, InputError
+from ..bags.writer import BagExistsError, BagFile, definition, to_bag_qos, typestore
+from ..errors import BagError, GripperSimError, InputError
 from ..live.pacing import middleware_threads, set_priority
 from ..protocol.recorder_gate import PROGRESS_TOPIC, Announcer
 from ..protocol.scene import TF_TOPIC, TF_TYPE

@@ -143,7 +143,7 @@ def _shared_file_names() -> frozenset[str]:
     """The names of the params file sim_node and grasp_controller share (its `/**` entry,
     config/gripper_sim.params.yaml): every GraspInputs field, `executor` and sim_node's
     own parameters, which grasp_controller leaves alone."""
-    from .sim_node import NODE_PARAMETERS  # here: sim_node imports this module
+    from .sim_parameters import NODE_PARAMETERS  # here: it imports this module (parameters)
 
     return frozenset([*FIELDS, "executor", *(name for name, _, _ in NODE_PARAMETERS)])
 
