@@ -285,6 +285,7 @@ class SimNode(Node):
                 "bad_commands": self._bad_commands,
                 "recorders": ",".join(gate.recorders),
                 "recorder_waits": gate.waits,
+                **self._sinks.recorded_values(),
             }
             stamp_ns, period_ns = max(self._clock_ns, 0), self._period_ns()
             warn = self._mode == "realtime"

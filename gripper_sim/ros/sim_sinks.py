@@ -19,7 +19,9 @@ __all__ = ["RECORDED_QOS", "Sink", "SimSinks"]
 #: QoS of each topic sim_node writes into its own bags (as offered in the graph).
 RECORDED_QOS = {
     topic: rm.latched_qos(10 if topic in (m.TRIAL_STATUS, m.GRASP_PHASE, m.GRASP_OUTCOME) else 1)
-    if topic in live.LATCHED_TOPICS or topic == m.CLOCK
+    if topic in live.LATCHED_TOPICS
+    else rm.CLOCK_QOS
+    if topic == m.CLOCK
     else rm.DATA_QOS
     for topic in live.TYPES
 }
@@ -49,6 +51,7 @@ class SimSinks:
             self.close()
             raise
         self.sinks: list[Sink] = [s for s in (self._live, self._recording) if s is not None]
+        self.recorded: dict[str, int] = {}  # topic: messages written into the own bags
 
     def __bool__(self) -> bool:
         return bool(self.sinks)
@@ -61,6 +64,13 @@ class SimSinks:
         """One message to every sink, logged at sim time `log_ns`."""
         for sink in self.sinks:
             sink.log(topic, live.TYPES[topic], data, max(log_ns, 0))
+        if self._recording is not None:
+            self.recorded[topic] = self.recorded.get(topic, 0) + 1
+
+    def recorded_values(self) -> dict[str, str]:
+        """`recorded:<topic>` of the own bags, for /diagnostics (as the recorder node's):
+        e.g. ros-sweep stops the nodes once every outcome is recorded."""
+        return {f"recorded:{t}": str(n) for t, n in sorted(self.recorded.items())}
 
     def _open_live_view(self, node: Any) -> LiveView | None:
         port = int(node.get_parameter("foxglove_port").value)

@@ -8,7 +8,8 @@ on loopback, both loading one params file written from `inputs`; the trial bags
 (`recording="node"`, `split:=trial`), which can lose messages when lockstep outruns it.
 It then runs every non-interfering start of the SGR grid (`grid_starts`; starts whose
 disk overlaps the hand are skipped, as `compute_sgr` counts them) with
-`GraspClient.grasp_at`, stops the nodes with SIGINT (the bags' writer closes every bag)
+`GraspClient.grasp_at`, waits until the bags' writer reports every outcome recorded (its
+/diagnostics), stops the nodes with SIGINT (the writer closes every bag)
 and writes `bags/manifest.json`: the inputs, the grid step, the starts and the bag of
 each trial. `gripper_sim.bags.sgr` computes the SGR from those bags alone.
 
@@ -48,6 +49,7 @@ from ..bags.manifest import (
 )
 from ..errors import InputError, RosError
 from ..model.params import GraspInputs
+from ..protocol.messages import DIAGNOSTICS, GRASP_OUTCOME
 from .publication import ENV as PUBLICATION_ENV
 from .publication import publication_mode_for
 
@@ -61,7 +63,6 @@ LOG_DIR = "logs"
 INITIAL_TRIAL = 1  # sim_node's trial at start-up: never grasped (the first grasp resets)
 STARTUP_TIMEOUT = 180.0  # s: discovery and start-up (a cold numba cache compiles ~15 s)
 STOP_TIMEOUT = 30.0  # s per node after SIGINT, then SIGKILL
-SETTLE_S = 0.5  # s: let the last outcome reach the recorder before the nodes stop
 #: Before the first trial: (topic, publishing node, subscribing nodes) that must be in the
 #: graph (the lockstep loop, the controller's view of the trial, what every bag needs).
 #: "recorder" stands for the node that writes the bags: the recorder node, or gripper_sim
@@ -332,8 +333,6 @@ def run_ros_sweep(
 def _finish(result: SweepResult, children: _Children) -> None:
     """Stop the nodes (sim and controller first, then the recorder), list the bags, write
     the manifest."""
-    if children.procs.get("recorder") is not None or result.recording == "sim":
-        time.sleep(SETTLE_S)
     status = children.stop(("sim_node", "grasp_controller"))
     status.update(children.stop(("recorder",)))
     result.exit_status = status
@@ -429,6 +428,7 @@ def _drive(
                     refresh=False,
                 )
                 bar.update(1)
+        _wait_for_outcomes(node, executor, children, len(result.trials), timeout, writer)
     finally:
         client.close()
         executor.shutdown(timeout_sec=1.0)
@@ -447,6 +447,40 @@ def _check_trial(where: str, result: Any, expected: int, latest: int) -> None:
             f"{expected} (the sim reports trial {latest}): a trial was replaced or opened by "
             "someone else, so the sweep's outcomes would not be this grid's"
         )
+
+
+def _wait_for_outcomes(
+    node: Any, executor: Any, children: _Children, n: int, timeout: float, writer: str
+) -> None:
+    """Until the bags' writer says (`recorded:/grasp/outcome` in its /diagnostics, 1 Hz)
+    that it has written the outcome of each of the `n` grasps: only then may the nodes
+    stop, whatever the load (a grace period could stop them with the last outcome still
+    on its way). RosError if it has not said so `timeout` s after the last grasp: a
+    failure bound, never a reason to go on."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    key = f"recorded:{GRASP_OUTCOME}"
+    seen = [0]
+
+    def heard(msg: Any) -> None:
+        for status in msg.status:
+            for kv in status.values:
+                if kv.key == key:
+                    seen[0] = max(seen[0], int(kv.value))
+
+    sub = node.create_subscription(DiagnosticArray, DIAGNOSTICS, heard, 10)
+    try:
+        deadline = time.monotonic() + timeout
+        while seen[0] < n:
+            children.check()
+            if time.monotonic() > deadline:
+                raise RosError(
+                    f"{writer} has recorded {seen[0]} of the {n} outcomes {timeout:g} s "
+                    "after the last grasp: its bags would lack outcomes"
+                )
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        node.destroy_subscription(sub)
 
 
 def _wait_for_graph(
