@@ -486,14 +486,28 @@ def _wait_for_outcomes(
 def _wait_for_graph(
     node: Any, executor: Any, children: _Children, timeout: float, writer: str = "recorder"
 ) -> None:
-    """Until every endpoint of GRAPH and the services exist, then GRAPH_SETTLE_S more (the
-    nodes match each other's endpoints about when this node sees them; a message sent to
-    a reader not yet matched is lost, and lockstep would wait for it). RosError on timeout
-    or when a node exits."""
+    """Until every endpoint of GRAPH and the services exist and, with the recorder node,
+    the sim waits for it (its /diagnostics name the recorder: lockstep flow control is on,
+    protocol/recorder_gate.py); then GRAPH_SETTLE_S more (the nodes match each other's
+    endpoints about when this node sees them; a lockstep state sent before the controller
+    matched is sent again, REPUBLISH_S). RosError on timeout or when a node exits."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    gated = [writer != "recorder"]
+
+    def heard(msg: Any) -> None:
+        for status in msg.status:
+            for kv in status.values:
+                if kv.key == "recorders" and "/recorder" in kv.value.split(","):
+                    gated[0] = True
+
+    sub = node.create_subscription(DiagnosticArray, DIAGNOSTICS, heard, 10)
 
     def missing() -> list[str]:
         have = {name for name, _ in node.get_service_names_and_types()}
         out = [s for s in SERVICES if s not in have]
+        if not gated[0]:
+            out.append("gripper_sim waiting for the recorder (/diagnostics 'recorders')")
         for topic, publisher, wanted in GRAPH:
             subscribers = [writer if s == "recorder" else s for s in wanted]
             if publisher in subscribers:  # the sim writes what it publishes itself
@@ -511,6 +525,7 @@ def _wait_for_graph(
         if time.monotonic() > deadline:
             raise RosError(f"timed out after {timeout:g} s waiting for {', '.join(left)}")
         executor.spin_once(timeout_sec=0.1)
+    node.destroy_subscription(sub)
     settled = time.monotonic() + GRAPH_SETTLE_S
     while (left_s := settled - time.monotonic()) > 0:
         executor.spin_once(timeout_sec=min(0.1, left_s))
