@@ -31,6 +31,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from rosbags.serde import SerdeError
+
 from ..protocol import messages as m
 from .loss import published_counts
 from .writer import typestore
@@ -142,7 +144,7 @@ class TrialRouter:
     def _on_trial(self, msg: Message) -> int | None:
         try:
             trial = int(typestore().deserialize_cdr(msg.data, TRIAL_TYPE).data)
-        except Exception:  # a malformed message must not stop the recording
+        except SerdeError:  # a malformed message must not stop the recording
             return None
         self._seen(self._learn(trial), msg.source_ns, start=True)
         return trial
@@ -152,8 +154,8 @@ class TrialRouter:
             status: Any = typestore().deserialize_cdr(msg.data, STATUS_TYPE)
             values = {str(kv.key): str(kv.value) for kv in status.values}
             trial = int(values[TRIAL_KEYS[msg.topic]])
-        except Exception:  # no (valid) trial id: filed like an unstamped message
-            return None
+        except (SerdeError, KeyError, ValueError):  # malformed, no trial id, or not a number:
+            return None  # filed like an unstamped message
         if trial <= 0:
             return None
         live = msg.source_ns >= self._started_ns  # latched history names old trials

@@ -46,6 +46,13 @@ __all__ = [
 OUTCOME_TOPIC = "/grasp/outcome"
 STATUS_TOPIC = "/trial/status"
 TRIAL_TOPIC = "/trial_id"
+_STATUS_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
+#: The topics read here and their message types.
+_TOPIC_TYPES = {
+    OUTCOME_TOPIC: _STATUS_TYPE,
+    STATUS_TOPIC: _STATUS_TYPE,
+    TRIAL_TOPIC: "std_msgs/msg/UInt32",
+}
 #: A start matches a cell centre if it is this close to it, in units of the grid step.
 ON_GRID_TOL = 1e-6
 _REASON_CODES = {text: code for code, text in REASONS.items()}
@@ -122,6 +129,8 @@ def read_bag_records(bag: str | Path) -> BagRecords:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
+    from .read_errors import BAG_READ_ERRORS, error_text
+
     path = Path(bag)
     if not path.is_dir():
         raise _bad(path, "is not a bag directory")
@@ -131,8 +140,8 @@ def read_bag_records(bag: str | Path) -> BagRecords:
     try:
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
         reader.open()
-    except Exception as exc:
-        raise _bad(path, f"cannot be read: {' '.join(str(exc).split())}") from None
+    except BAG_READ_ERRORS as exc:
+        raise _bad(path, f"cannot be read: {error_text(exc)}") from None
     trial: int | None = None
     outcomes: list[dict[str, str]] = []
     statuses: list[dict[str, str]] = []
@@ -141,21 +150,26 @@ def read_bag_records(bag: str | Path) -> BagRecords:
         custom = getattr(meta, "custom", None) or {}
         if str(custom.get("gripper_sim.trial_id", "")).isdigit():
             trial = int(custom["gripper_sim.trial_id"])
-        wanted = [
-            c for c in reader.connections if c.topic in (OUTCOME_TOPIC, STATUS_TOPIC, TRIAL_TOPIC)
-        ]
-        for conn, _, raw in reader.messages(connections=wanted):
+        wanted = [c for c in reader.connections if c.topic in _TOPIC_TYPES]
+        for c in wanted:
+            if c.msgtype != _TOPIC_TYPES[c.topic]:
+                raise _bad(path, f"its {c.topic} is a {c.msgtype}, not a {_TOPIC_TYPES[c.topic]}")
+        # (rosbags reads every connection for an empty filter)
+        for conn, _, raw in reader.messages(connections=wanted) if wanted else ():
             msg: Any = reader.deserialize(raw, conn.msgtype)
             if conn.topic == TRIAL_TOPIC:
                 if trial is None:
                     trial = int(msg.data)
             else:
                 (outcomes if conn.topic == OUTCOME_TOPIC else statuses).append(_values(msg))
-    except Exception as exc:
-        raise _bad(path, f"cannot be read: {' '.join(str(exc).split())}") from None
+    except InputError:  # (an InputError is a ValueError too)
+        raise
+    except BAG_READ_ERRORS as exc:  # a damaged record (rosbags raises its parsers' errors)
+        raise _bad(path, f"is damaged: a record cannot be read ({error_text(exc)})") from None
     finally:
         reader.close()
-    if trial is None and len({v.get("trial_id") for v in outcomes}) == 1:
+    ids = {v.get("trial_id", "") for v in outcomes}
+    if trial is None and len(ids) == 1 and ids.pop().isdigit():
         trial = int(outcomes[0]["trial_id"])  # a bag of one trial, without /trial_id
     return BagRecords(path, trial, tuple(outcomes), tuple(statuses))
 

@@ -121,8 +121,16 @@ def _recover_hint(path: Path) -> str:
     return f"recover it with `gripper-sim bag-recover {path}`"
 
 
+def _damaged(given: Path, exc: BaseException) -> BagInputError:
+    from .read_errors import error_text
+
+    return BagInputError("bag", given, f"is damaged: a record cannot be read ({error_text(exc)})")
+
+
 def _open_reader(path: Path) -> Any:
     from rosbags.highlevel import AnyReader
+
+    from .read_errors import BAG_READ_ERRORS, error_text
 
     if not path.exists():
         raise BagInputError("bag", path, "no such bag (no such file or directory)")
@@ -144,10 +152,27 @@ def _open_reader(path: Path) -> Any:
     try:
         reader = AnyReader([path], default_typestore=_typestore())
         reader.open()
-    except Exception as exc:
-        text = " ".join(str(exc).split())
-        raise BagInputError("bag", given, f"cannot be read as a bag ({text})") from None
+    except BAG_READ_ERRORS as exc:
+        raise BagInputError("bag", given, f"cannot be read as a bag ({error_text(exc)})") from None
     return reader
+
+
+def _records(
+    reader: Any, given: Path, connections: Collection[Any] = ()
+) -> Iterator[tuple[Any, int, bytes]]:
+    """`reader.messages(connections)`; a record that cannot be read is a BagInputError
+    naming the bag (rosbags raises its parsers' own errors: see read_errors)."""
+    from .read_errors import BAG_READ_ERRORS
+
+    messages = reader.messages(connections=connections)
+    while True:
+        try:
+            item = next(messages)
+        except StopIteration:
+            return
+        except BAG_READ_ERRORS as exc:
+            raise _damaged(given, exc) from None
+        yield item
 
 
 def _tail(path: Path) -> bytes:
@@ -166,15 +191,17 @@ def read_bag_messages(
 ) -> Iterator[tuple[str, str, int, Any]]:
     """Yield (topic, msgtype, log_time_ns, decoded message) of every message (of `topics`
     only, if given), in time order."""
+    from rosbags.highlevel import AnyReaderError
+
     reader = _open_reader(Path(path))
     try:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
         if not conns:  # (rosbags would read every connection for an empty filter)
             return
-        for conn, log_ns, raw in reader.messages(connections=conns):
+        for conn, log_ns, raw in _records(reader, Path(path), conns):
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
-            except Exception as exc:
+            except AnyReaderError as exc:  # it wraps every SerdeError of the decoder
                 raise BagError(
                     f"cannot decode a {conn.msgtype} message on {conn.topic} in {path}: {exc}"
                 ) from None
@@ -188,10 +215,8 @@ def bag_topic_counts(path: str | Path) -> dict[str, int]:
     reader = _open_reader(Path(path))
     counts: dict[str, int] = {c.topic: 0 for c in reader.connections}
     try:
-        for conn, _, _ in reader.messages():
+        for conn, _, _ in _records(reader, Path(path)):
             counts[conn.topic] += 1
-    except Exception as exc:
-        raise BagError(f"cannot read bag {path}: {exc}") from None
     finally:
         reader.close()
     return counts
@@ -215,12 +240,16 @@ def _definition(schema: Any, msgtype: str) -> tuple[str, str]:
 
 
 def _offered_qos(channel: Any) -> list[Any]:
+    """The channel's offered QoS profiles; none if its metadata does not parse (they
+    only describe the recording, and a damaged one must not stop the recovery)."""
     from rosbags.rosbag2.metadata import parse_qos
+
+    from .read_errors import QOS_ERRORS
 
     text = channel.metadata.get("offered_qos_profiles", "")
     try:
         return list(parse_qos(text)) if text else []
-    except Exception:
+    except QOS_ERRORS:
         return []
 
 
@@ -232,7 +261,9 @@ def recover_bag(src: str | Path, dst: str | Path) -> RecoveryReport:
     destination, or when nothing can be recovered (no complete chunk).
     """
     from mcap.reader import NonSeekingReader
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+
+    from .read_errors import MCAP_RECORD_ERRORS, SCHEMA_ERRORS
 
     source = find_mcap(src)
     out = Path(dst)
@@ -249,63 +280,64 @@ def recover_bag(src: str | Path, dst: str | Path) -> RecoveryReport:
     stop_reason: str | None = None
     try:
         with source.open("rb") as stream:
-            reader = NonSeekingReader(stream)
-            try:
-                for schema, channel, message in reader.iter_messages(log_time_order=False):
-                    cid = channel.id
-                    if cid in unusable:
+            messages = NonSeekingReader(stream).iter_messages(log_time_order=False)
+            while True:
+                try:
+                    schema, channel, message = next(messages)
+                except StopIteration:
+                    break
+                except MCAP_RECORD_ERRORS as exc:  # the cut end (EndOfFile), a bad record
+                    stop_reason = f"{type(exc).__name__}: {exc}".strip().rstrip(":")
+                    break
+                cid = channel.id
+                if cid in unusable:
+                    skipped[channel.topic] = skipped.get(channel.topic, 0) + 1
+                    continue
+                conn = conns.get(cid)
+                if conn is None:
+                    if (
+                        schema is None
+                        or schema.encoding not in ("ros2msg", "ros2idl")
+                        or channel.message_encoding != "cdr"
+                    ):
+                        unusable.add(cid)
                         skipped[channel.topic] = skipped.get(channel.topic, 0) + 1
                         continue
-                    conn = conns.get(cid)
-                    if conn is None:
-                        if (
-                            schema is None
-                            or schema.encoding not in ("ros2msg", "ros2idl")
-                            or channel.message_encoding != "cdr"
-                        ):
-                            unusable.add(cid)
-                            skipped[channel.topic] = skipped.get(channel.topic, 0) + 1
-                            continue
-                        try:
-                            msgdef, rihs01 = _definition(schema, schema.name)
-                        except Exception:
-                            unusable.add(cid)
-                            skipped[channel.topic] = skipped.get(channel.topic, 0) + 1
-                            continue
-                        if writer is None:
-                            writer = Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
-                            writer.open()
-                            writer.set_custom_data("gripper_sim.recovered_from", str(source))
-                        conn = writer.add_connection(
-                            channel.topic,
-                            schema.name,
-                            msgdef=msgdef,
-                            rihs01=rihs01,
-                            offered_qos_profiles=_offered_qos(channel),
-                        )
-                        conns[cid] = conn
-                        infos[cid] = (
-                            channel.topic,
-                            schema.name,
-                            schema.encoding,
-                            channel.message_encoding,
-                        )
-                        per_channel[cid] = 0
-                    writer.write(conn, message.log_time, message.data)
-                    per_channel[cid] += 1
-                    counts[channel.topic] = counts.get(channel.topic, 0) + 1
-            except Exception as exc:  # the truncated end: EndOfFile, bad record, ...
-                stop_reason = f"{type(exc).__name__}: {exc}".strip().rstrip(":")
+                    try:
+                        msgdef, rihs01 = _definition(schema, schema.name)
+                    except SCHEMA_ERRORS:
+                        unusable.add(cid)
+                        skipped[channel.topic] = skipped.get(channel.topic, 0) + 1
+                        continue
+                    if writer is None:
+                        writer = Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
+                        writer.open()
+                        writer.set_custom_data("gripper_sim.recovered_from", str(source))
+                    conn = writer.add_connection(
+                        channel.topic,
+                        schema.name,
+                        msgdef=msgdef,
+                        rihs01=rihs01,
+                        offered_qos_profiles=_offered_qos(channel),
+                    )
+                    conns[cid] = conn
+                    infos[cid] = (
+                        channel.topic,
+                        schema.name,
+                        schema.encoding,
+                        channel.message_encoding,
+                    )
+                    per_channel[cid] = 0
+                writer.write(conn, message.log_time, message.data)
+                per_channel[cid] += 1
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
         if writer is None:
             why = f" ({stop_reason})" if stop_reason else ""
             raise BagInputError("bag", source, f"has nothing recoverable: no complete chunk{why}")
         writer.close()
     except BagError:
         raise
-    except OSError as exc:
-        _discard(writer, out)
-        raise BagError(f"cannot recover {source} into {out}: {exc}") from None
-    except Exception as exc:
+    except (OSError, WriterError) as exc:  # the new bag cannot be written (or the source read)
         _discard(writer, out)
         raise BagError(f"cannot recover {source} into {out}: {exc}") from None
 
@@ -325,8 +357,10 @@ def recover_bag(src: str | Path, dst: str | Path) -> RecoveryReport:
 
 def _discard(writer: Any, out: Path) -> None:
     """Remove a half-written recovery output (it did not exist before recover_bag)."""
+    from rosbags.rosbag2 import WriterError
+
     if writer is None:
         return
-    with contextlib.suppress(Exception):
+    with contextlib.suppress(WriterError, OSError):  # the failure itself is being reported
         writer.abort()
     shutil.rmtree(out, ignore_errors=True)

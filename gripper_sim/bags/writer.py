@@ -28,7 +28,7 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
 from ..errors import BagError
@@ -103,7 +103,7 @@ class BagFile:
             writer.open()
         except FileExistsError:
             raise BagExistsError(f"refusing to overwrite existing bag: {self.path}") from None
-        except Exception as exc:
+        except (WriterError, OSError) as exc:
             if self.path.exists() and "exists already" in str(exc):
                 raise BagExistsError(f"refusing to overwrite existing bag: {self.path}") from None
             raise BagError(f"cannot create bag {self.path}: {exc}") from None
@@ -179,7 +179,7 @@ class BagFile:
         self.closed = True
         try:
             self.writer.close()
-        except Exception as exc:
+        except (WriterError, OSError) as exc:
             raise BagError(f"could not close bag {self.path}: {exc}") from None
 
     @property

@@ -43,6 +43,7 @@ from collections.abc import Callable, Iterable
 from functools import lru_cache
 from typing import Any
 
+from rosbags.typesys import TypesysError
 from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.exceptions import ConnectionClosed
 from websockets.protocol import State
@@ -80,7 +81,7 @@ def message_definition(typename: str) -> str:
     dependencies, as rosbags generates it for bags (InputError if the type is unknown)."""
     try:
         return definition(typename)[0]
-    except Exception as exc:  # rosbags raises its own TypesysError (and KeyError)
+    except (TypesysError, KeyError) as exc:  # unknown type; KeyError: a dependency missing
         raise InputError(
             "typename", typename, f"is not a ROS 2 Jazzy message type ({exc})"
         ) from None

@@ -6,6 +6,7 @@ chunk and removing metadata.yaml (what SIGKILL leaves: no footer, no summary, no
 
 from __future__ import annotations
 
+import errno
 import json
 import shutil
 import subprocess
@@ -19,7 +20,7 @@ import pytest
 from gripper_sim import cli
 from gripper_sim.bags.tools import RecoveryReport, bag_topic_counts, read_bag_messages, recover_bag
 from gripper_sim.cli.bag_recover import default_output
-from gripper_sim.errors import BagError
+from gripper_sim.errors import BagError, BagInputError, InputError
 
 REPO = Path(__file__).resolve().parents[2]
 N = 3000
@@ -137,7 +138,116 @@ def test_killed_bag_is_not_readable_without_recovery(good_bag: Path, tmp_path: P
         bag_topic_counts(killed)
 
 
+def _damaged_copy(good: Path, dst: Path, chunk: int) -> Path:
+    """A copy of the closed bag `good` whose chunk `chunk` has its first record's length
+    gone huge: metadata.yaml and both ends of the .mcap are intact, so only reading that
+    chunk finds the damage."""
+    src = good / f"{good.name}.mcap"
+    data = bytearray(src.read_bytes())
+    # the chunk's opcode and length, its header (28 bytes, the compression name's length,
+    # the records' length), then the first record's opcode: its length follows
+    at = _chunks(src)[chunk].chunk_start_offset + 1 + 8 + 28 + 4 + 8 + 1
+    data[at : at + 8] = b"\xff" * 8
+    shutil.copytree(good, dst)
+    (dst / src.name).write_bytes(bytes(data))
+    return dst
+
+
+def test_a_damaged_bag_is_bad_input_naming_it(
+    good_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: Any
+) -> None:
+    """A record rosbags cannot parse (it raises struct.error, OverflowError, its own
+    ReaderError, ...) is the package's BagInputError, one line naming the bag; from the
+    command line exit status 2, not a traceback."""
+    bag = _damaged_copy(good_bag, tmp_path / "damaged", 1)
+    with pytest.raises(BagInputError, match="is damaged: a record cannot be read") as err:
+        list(read_bag_messages(bag))
+    assert str(bag) in str(err.value) and "\n" not in str(err.value)
+    with pytest.raises(BagInputError, match="is damaged"):
+        bag_topic_counts(bag)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["animate", "--bag", "damaged", "--out", "a.gif"]) == 2
+    line = capsys.readouterr().err.strip()
+    assert "\n" not in line and "--bag = 'damaged'" in line and "is damaged" in line, line
+    assert not (tmp_path / "a.gif").exists()
+
+
+def test_a_damaged_trial_bag_is_bad_input_for_the_sgr(good_bag: Path, tmp_path: Path) -> None:
+    from gripper_sim.bags.sgr import read_bag_records
+
+    chunks = _chunks(good_bag / "good.mcap")
+    with_trial = next(k for k, c in enumerate(chunks) if c.message_end_time >= 1000 + TRIAL_AT)
+    assert read_bag_records(good_bag).trial_id == 3
+    bag = _damaged_copy(good_bag, tmp_path / "damaged", with_trial)
+    with pytest.raises(InputError, match="is damaged: a record cannot be read") as err:
+        read_bag_records(bag)
+    assert str(bag) in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_bag_of_no_trial_topics_is_not_a_trial_bag(tmp_path: Path) -> None:
+    """No /grasp/outcome, /trial/status or /trial_id: nothing is read (rosbags would read
+    every message for an empty filter) and the bag is no trial's."""
+    from gripper_sim.bags.sgr import read_bag_records, read_trial_outcomes
+
+    bag = tmp_path / "joints"
+    _write_bag(bag, n=20)  # (its /trial_id would come at TRIAL_AT)
+    records = read_bag_records(bag)
+    assert records.trial_id is None and records.outcomes == records.statuses == ()
+    with pytest.raises(InputError, match="not a trial bag"):
+        read_trial_outcomes([bag])
+
+
+def test_a_trial_topic_of_another_type_is_named(tmp_path: Path) -> None:
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from gripper_sim.bags.sgr import read_bag_records
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    text = ts.types["std_msgs/msg/String"]
+    bag = tmp_path / "strings"
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/trial_id", "std_msgs/msg/String", typestore=ts)
+        w.write(conn, 1, bytes(ts.serialize_cdr(text(data="three"), "std_msgs/msg/String")))
+    with pytest.raises(InputError, match="its /trial_id is a std_msgs/msg/String, not a std_"):
+        read_bag_records(bag)
+
+
 # ---------------------------------------------------------------------------- recovery
+def test_recover_stops_at_a_damaged_chunk(good_bag: Path, tmp_path: Path) -> None:
+    bag = _damaged_copy(good_bag, tmp_path / "damaged", 1)
+    report = recover_bag(bag, tmp_path / "recovered")
+    first = _chunks(good_bag / "good.mcap")[0]
+    kept = sum(1 for i in range(N) if 1000 + i <= first.message_end_time)
+    assert report.truncated and report.stop_reason, report
+    assert report.counts == {"/joint_states": kept}
+    assert bag_topic_counts(tmp_path / "recovered") == report.counts
+
+
+def test_a_write_failure_while_recovering_is_not_taken_for_the_cut(
+    good_bag: Path, tmp_path: Path, monkeypatch: Any
+) -> None:
+    """A full disk while the new bag is written fails the recovery (BagError, the half
+    written bag removed); it is not reported as the end of the source."""
+    from rosbags.rosbag2 import Writer
+
+    killed = tmp_path / "killed"
+    _killed_copy(good_bag, killed, 2)
+    original = Writer.write
+    calls: list[int] = []
+
+    def write(self: Any, *args: Any) -> None:
+        calls.append(1)
+        if len(calls) > 10:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        original(self, *args)
+
+    monkeypatch.setattr(Writer, "write", write)
+    with pytest.raises(BagError, match=r"cannot recover .* No space left on device"):
+        recover_bag(killed, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
 def test_recover_complete_bag_keeps_everything(good_bag: Path, tmp_path: Path) -> None:
     report = recover_bag(good_bag, tmp_path / "copy")
     assert isinstance(report, RecoveryReport)

@@ -198,3 +198,24 @@ def test_outcome_before_its_trials_announcement_waits_and_lands_right() -> None:
     r.take(_msg("/trial_id", _trial_id(2), 10))
     r.close()
     assert [m.topic for m in sink.bags[2]] == ["/grasp/outcome", "/trial_id"]
+
+
+def test_malformed_trial_messages_are_filed_without_a_trial() -> None:
+    """A /trial_id or a status that does not decode, or names no (numeric) trial, opens
+    no bag and stops nothing: it is filed like an unstamped message of the trial at hand."""
+    sink = Sink()
+    r = sink.router()
+    r.take(_msg("/trial_id", _trial_id(1), 100))
+    r.take(_msg("/trial_id", b"\x00\x01\x00", 110))  # shorter than a CDR header
+    r.take(_msg("/trial/status", b"\x00\x01\x00\x00garbage", 120))
+    r.take(_msg("/trial/status", _outcome(1)[:-3], 130))  # cut short
+    kv = TS.types["diagnostic_msgs/msg/KeyValue"]
+    for values in ([kv(key="other", value="1")], [kv(key="trial_id", value="one")]):
+        status = TS.types["diagnostic_msgs/msg/DiagnosticStatus"](
+            level=0, name="s", message="", hardware_id="", values=values
+        )
+        data = bytes(TS.serialize_cdr(status, "diagnostic_msgs/msg/DiagnosticStatus"))
+        r.take(_msg("/trial/status", data, 140))
+    r.close()
+    assert list(sink.bags) == [1]
+    assert len(sink.bags[1]) == 6 and sink.closed == [1]
