@@ -45,6 +45,25 @@ def test_sign_test() -> None:
     assert op.sign_test(3, 3) == 1.0
 
 
+def test_step_counts_between_neighbours() -> None:
+    """The counts behind the sign test (the optimiser's guidelines and the study's trends
+    both use them): along one axis, each line of the other coordinates on its own, a pair
+    with a NaN left out, `keep` choosing pairs by their positions."""
+    nan = math.nan
+    assert op.step_counts([(1.0, 2.0), (2.0, 2.0), (3.0, 1.0), (nan, 1.0), (1.0, nan)]) == (1, 1, 1)
+    # (a, b) -> metric; neighbours along a at fixed b, given out of order
+    grid = {(3, 0): 1.0, (0, 0): 1.0, (2, 0): 2.0, (1, 0): 2.0}
+    grid |= {(0, 1): nan, (2, 1): 5.0, (1, 1): 0.0, (3, 1): 5.0}
+    items = list(grid.items())
+
+    def steps(**kw: Any) -> tuple[int, int, int]:
+        return op.neighbour_steps(items, lambda i: i[0][0], lambda i: i[0][1], lambda i: i[1], **kw)
+
+    assert steps() == (2, 1, 2)  # b = 0: up, equal, down; b = 1: NaN, up, equal
+    assert steps(keep=lambda a, b: b <= 1.5) == (1, 0, 0)
+    assert steps(keep=lambda a, b: a >= 1.5) == (0, 1, 1)
+
+
 def test_parse_bound() -> None:
     assert op.parse_bound("L_r=0.5:1.0") == op.Bound("L_r", 0.5, 1.0)
     assert op.parse_bound("R=30:60", "paper") == op.Bound("R", 0.03, 0.06)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from gripper_sim.analysis import reproduce as rp
-from gripper_sim.analysis.sweep import POINTS_FILE, SweepPoint
+from gripper_sim.analysis.sweep import POINTS_FILE, PointResult, SweepPoint
 from gripper_sim.cli import build_parser
 from gripper_sim.model.params import GraspInputs
 
@@ -165,6 +165,34 @@ def test_critical_omega() -> None:
     assert rp.critical_omega(w, [0.1] * 5, 0.02)[:2] == (1.0, None)  # never falls
     assert rp.critical_omega(w, [0.0] * 5, 0.02) == (None, None, 0.0)
     assert rp.critical_omega(w, [0.1, 0.2, 0.2, 0.2, 0.2], 0.02)[0] is None  # low end below
+
+
+def test_monotone_steps() -> None:
+    assert rp.monotone_steps([1.0, 2.0, 2.0, math.nan, 0.0, -1.0]) == (1, 1, 1)
+    assert rp.monotone_steps([]) == (0, 0, 0)
+
+
+def test_trends_count_each_pair_of_neighbours(tiny_run: tuple[rp.StudyRun, Path]) -> None:
+    """adjacent_pairs against a brute-force count: each point with the next one along the
+    axis among the points with the same other values."""
+    run, _ = tiny_run
+    pts = run.points("fig12_E")
+    for axis in ("E_over_S", "L_r"):
+
+        def others(r: PointResult, axis: str = axis) -> tuple[object, ...]:
+            return tuple((n, v) for n, v in r.point.values if n != axis)
+
+        up = down = eq = 0
+        for a in pts:
+            at = float(a.point.value(axis))
+            later = [b for b in pts if others(b) == others(a) and float(b.point.value(axis)) > at]
+            if later:
+                b = min(later, key=lambda r: float(r.point.value(axis)))
+                up, down, eq = up + (b.sgr > a.sgr), down + (b.sgr < a.sgr), eq + (b.sgr == a.sgr)
+        assert up + down + eq > 0
+        assert rp.adjacent_pairs(pts, axis, lambda r: r.sgr) == (up, down, eq), axis
+        t = rp.trend(pts, axis, lambda r: r.sgr)
+        assert (t.up, t.down, t.equal) == (up, down, eq)
 
 
 def test_radius_range_and_brackets() -> None:

@@ -41,8 +41,10 @@ from .settings import (
     Guideline,
     OptimizeResult,
     OptimizeSettings,
+    neighbour_steps,
     parse_bound,
     sign_test,
+    step_counts,
 )
 
 __all__ = [
@@ -53,6 +55,8 @@ __all__ = [
     "Guideline",
     "OptimizeResult",
     "sign_test",
+    "step_counts",
+    "neighbour_steps",
     "optimize",
     "design_guidelines",
     "plot_evaluations",

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable, Sequence
 from typing import Any, Literal
@@ -13,7 +12,7 @@ from ..sweep import (
     make_point,
     quantity,
 )
-from .settings import Evaluation, Guideline, OptimizeResult, Values, sign_test
+from .settings import Evaluation, Guideline, OptimizeResult, neighbour_steps, sign_test
 
 __all__ = ["design_guidelines"]
 
@@ -37,29 +36,19 @@ def _adjacent(
     side: Literal["all", "below", "above"] = "all",
     at: float = 0.0,
 ) -> tuple[int, int, int]:
-    """(up, down, equal) over adjacent exploration points along `axis` (others fixed)."""
-    lines: dict[Values, list[Evaluation]] = {}
-    for e in evals:
-        rest = tuple((n, v) for n, v in e.values if n != axis)
-        lines.setdefault(rest, []).append(e)
-    up = down = eq = 0
-    for line in lines.values():
-        line.sort(key=lambda e: e.value(axis))
-        for a, b in itertools.pairwise(line):
-            if side == "below" and b.value(axis) > at:
-                continue
-            if side == "above" and a.value(axis) < at:
-                continue
-            ma, mb = metric(a), metric(b)
-            if math.isnan(ma) or math.isnan(mb):
-                continue
-            if mb > ma:
-                up += 1
-            elif mb < ma:
-                down += 1
-            else:
-                eq += 1
-    return up, down, eq
+    """(up, down, equal) over adjacent exploration points along `axis` (others fixed);
+    `side` below / above: only the pairs at or below / at or above `at`."""
+
+    def keep(a: float, b: float) -> bool:
+        return side == "all" or (b <= at if side == "below" else a >= at)
+
+    return neighbour_steps(
+        evals,
+        lambda e: e.value(axis),
+        lambda e: tuple((n, v) for n, v in e.values if n != axis),
+        metric,
+        keep,
+    )
 
 
 def _counts(up: int, down: int, eq: int, p: float) -> str:

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Hashable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 from ...errors import InputError
 from ...model.params import GraspInputs
@@ -23,7 +24,11 @@ __all__ = [
     "Guideline",
     "OptimizeResult",
     "sign_test",
+    "step_counts",
+    "neighbour_steps",
 ]
+
+_T = TypeVar("_T")
 
 
 Values = tuple[tuple[str, float], ...]
@@ -200,3 +205,42 @@ def sign_test(n_up: int, n_down: int) -> float:
     k = min(n_up, n_down)
     tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
     return min(1.0, 2.0 * tail)
+
+
+def step_counts(pairs: Iterable[tuple[float, float]]) -> tuple[int, int, int]:
+    """(up, down, equal) over (before, after) pairs of a metric; a pair with a NaN is left
+    out. The counts of `sign_test`."""
+    up = down = eq = 0
+    for a, b in pairs:
+        if math.isnan(a) or math.isnan(b):
+            continue
+        if b > a:
+            up += 1
+        elif b < a:
+            down += 1
+        else:
+            eq += 1
+    return up, down, eq
+
+
+def neighbour_steps(
+    items: Iterable[_T],
+    position: Callable[[_T], float],
+    rest: Callable[[_T], Hashable],
+    metric: Callable[[_T], float],
+    keep: Callable[[float, float], bool] | None = None,
+) -> tuple[int, int, int]:
+    """`step_counts` of `metric` between neighbours along one axis: the items are grouped
+    into lines by `rest` (their other coordinates), each line sorted by `position` (the
+    coordinate on the axis), and every pair of neighbours compared; `keep(a, b)`, given a
+    pair's two positions, may leave pairs out."""
+    lines: dict[Hashable, list[_T]] = {}
+    for item in items:
+        lines.setdefault(rest(item), []).append(item)
+    pairs = []
+    for line in lines.values():
+        line.sort(key=position)
+        for a, b in itertools.pairwise(line):
+            if keep is None or keep(position(a), position(b)):
+                pairs.append((metric(a), metric(b)))
+    return step_counts(pairs)

@@ -90,8 +90,10 @@ def draw_map(ax: Any, res: SGRResult, title: str) -> None:
     )
 
 
-def draw_final(ax: Any, trial: Trial, title: str) -> None:
-    """The final configuration of one trial (hand, disk, contact forces), in mm."""
+def _draw_final_pose(
+    ax: Any, trial: Trial, *, workspace: bool = True, scale_note: bool = True
+) -> None:
+    """The hand and disk of `trial` at its last sample, with its contact forces."""
     from ...viz.plots import draw_hand
 
     forces = np.column_stack([trial.force_normal[-1], trial.force_tangential[-1]])
@@ -104,7 +106,14 @@ def draw_final(ax: Any, trial: Trial, title: str) -> None:
         float(trial.theta[-1]),
         contacts=trial.final_contact,
         forces=forces,
+        workspace=workspace,
+        scale_note=scale_note,
     )
+
+
+def draw_final(ax: Any, trial: Trial, title: str) -> None:
+    """The final configuration of one trial (hand, disk, contact forces), in mm."""
+    _draw_final_pose(ax, trial)
     r = trial.inputs.workspace_radius * MM
     top = (float(trial.y[-1]) + trial.inputs.R) * MM
     ax.set_xlim(-0.75 * r, 0.75 * r)
@@ -113,18 +122,7 @@ def draw_final(ax: Any, trial: Trial, title: str) -> None:
     ax.tick_params(labelsize=7)
     if trial.inputs.R < 0.04 * trial.inputs.S:  # a small disk: zoom in on it
         ins = ax.inset_axes((0.62, 0.55, 0.36, 0.36))
-        draw_hand(
-            ins,
-            trial.inputs,
-            trial.q[-1],
-            float(trial.x[-1]),
-            float(trial.y[-1]),
-            float(trial.theta[-1]),
-            contacts=trial.final_contact,
-            forces=forces,
-            workspace=False,
-            scale_note=False,
-        )
+        _draw_final_pose(ins, trial, workspace=False, scale_note=False)
         cx, cy, h = float(trial.x[-1]) * MM, float(trial.y[-1]) * MM, 4.0 * trial.inputs.R * MM
         ins.set_xlim(cx - h, cx + h)
         ins.set_ylim(cy - h, cy + h)

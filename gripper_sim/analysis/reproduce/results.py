@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ...core import layout as L
-from ..optimize import sign_test
+from ..optimize import neighbour_steps, sign_test, step_counts
 from ..sgr import SGRResult, q_grasp
 from ..sweep import (
     PointResult,
@@ -80,24 +80,12 @@ def adjacent_pairs(
     points: Sequence[PointResult], axis: str, metric: Callable[[PointResult], float]
 ) -> tuple[int, int, int]:
     """(up, down, equal) of `metric` between neighbours along `axis`, other axes fixed."""
-    lines: dict[tuple[Any, ...], list[PointResult]] = {}
-    for r in points:
-        rest = tuple((n, v) for n, v in r.point.values if n != axis)
-        lines.setdefault(rest, []).append(r)
-    up = down = eq = 0
-    for line in lines.values():
-        line.sort(key=lambda r: _f(r.point.value(axis)))
-        for a, b in itertools.pairwise(line):
-            ma, mb = metric(a), metric(b)
-            if math.isnan(ma) or math.isnan(mb):
-                continue
-            if mb > ma:
-                up += 1
-            elif mb < ma:
-                down += 1
-            else:
-                eq += 1
-    return up, down, eq
+    return neighbour_steps(
+        points,
+        lambda r: _f(r.point.value(axis)),
+        lambda r: tuple((n, v) for n, v in r.point.values if n != axis),
+        metric,
+    )
 
 
 @dataclass(frozen=True)
@@ -139,14 +127,7 @@ def trend(
 
 def monotone_steps(values: Sequence[float]) -> tuple[int, int, int]:
     """(rises, falls, equal) between consecutive entries (NaN skipped)."""
-    up = down = eq = 0
-    for a, b in itertools.pairwise(values):
-        if math.isnan(a) or math.isnan(b):
-            continue
-        up += int(b > a)
-        down += int(b < a)
-        eq += int(b == a)
-    return up, down, eq
+    return step_counts(itertools.pairwise(values))
 
 
 def critical_omega(

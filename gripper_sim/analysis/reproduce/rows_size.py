@@ -224,7 +224,7 @@ def _row_q(a: Analysis) -> Row:
     c = a.run.config
     rr = a.fig16
     rc = a.r_crit_over_s
-    q_paper_way = math.pi * max(0.0, rr.r_max - max(rr.r_min, rc)) if rr.any else 0.0
+    q_paper_way = _q_from_crit(rr, rc)
     ours = (
         f"Q_grasp = {rr.q / math.pi:.3f} pi = {rr.q:.3f} (Delta R = {rr.r_max - rr.r_min:.3g}"
         f" S); counting from R_crit as the paper does: {q_paper_way / math.pi:.3f} pi"
