@@ -5,7 +5,9 @@ results/reproduce), one resumable point store per part, so an interrupted run co
 where it stopped; then draws the figures into `--fig-dir` (default: `reproduction/` next to
 `--doc`) and writes the document `--doc` (default docs/REPRODUCTION.md) with the headline
 table, paper against ours. `--quick` uses coarser grids and shorter value lists (about
-3 minutes on 2 cores; the full study takes about 15). Progress goes to stderr.
+3 minutes on 2 cores; the full study takes about 15). Progress goes to stderr. `--out`,
+`--doc` and `--fig-dir` are probed by writing before any sweep starts: an unwritable
+path or a file where a directory is wanted is exit status 2 at once.
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ import os
 import shlex
 import sys
 import time
-from pathlib import Path
+
+from .guards import writable_dir, writable_file
 
 NAME = "reproduce"
 HELP = "Regenerate the paper's design study (Figs. 11-22) and docs/REPRODUCTION.md."
@@ -79,14 +82,16 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    # every output path is probed before the study (minutes of sweeps) starts
+    out = writable_dir(args.out)
+    doc = writable_file(args.doc, "--doc")
+    fig_dir = writable_dir(args.fig_dir or doc.parent / "reproduction", "--fig-dir")
     from ..analysis.reproduce import FULL, QUICK, analyse, render_document, run_study, summary_json
     from ..analysis.reproduce import write_figures as _write_figures
 
     config = QUICK if args.quick else FULL
-    doc = Path(args.doc)
-    fig_dir = Path(args.fig_dir) if args.fig_dir else doc.parent / "reproduction"
     result = run_study(
-        config, args.out, scheduler=args.scheduler, resume=not args.fresh, command=_command(args)
+        config, out, scheduler=args.scheduler, resume=not args.fresh, command=_command(args)
     )
     analysis = analyse(result)
     sys.stderr.write("drawing figures ...\n")
@@ -98,7 +103,6 @@ def run(args: argparse.Namespace) -> int:
     tmp = doc.with_name(f".{doc.name}.tmp-{os.getpid()}")
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, doc)
-    out = Path(args.out)
     (out / "reproduce.json").write_text(
         json.dumps(summary_json(analysis), indent=2) + "\n", encoding="utf-8"
     )

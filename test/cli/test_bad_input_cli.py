@@ -11,6 +11,7 @@ test/bags/test_bad_bags.py).
 
 from __future__ import annotations
 
+import errno
 import json
 import signal
 import subprocess
@@ -44,6 +45,9 @@ PROCESS_CASES: list[tuple[list[str], tuple[str, ...]]] = [
     (["demo", "--out", "/proc/foo"], ("--out",)),
     (["animate", "--out", "/proc/foo/grasp.gif"], ("--out", "cannot be written")),
     (["sgr-from-bags", "--out", "/proc/foo", "{tmp}"], ("--out",)),
+    # reproduce: refused before its study (minutes of sweeps), not after it
+    (["reproduce", "--quick", "--out", "/proc/foo"], ("--out = '/proc/foo'", "cannot be written")),
+    (["reproduce", "--quick", "--out", "{file}"], ("--out", "{file}", "not a directory")),
     # a flag out of its range names that flag
     (["optimize", "--vary", "L_r=0.5:1.0", "--coarse-step", "0"], ("--coarse-step = 0.0",)),
     (["animate", "--dpi", "0"], ("--dpi = 0",)),
@@ -61,7 +65,7 @@ def test_bad_input_is_exit_2_and_one_line(
     argv = [a.format(file=a_file, tmp=tmp_path) for a in args]
     t0 = time.monotonic()
     done = run_cli(argv, tmp_path)
-    one_line(done, 2, *needles)
+    one_line(done, 2, *(n.format(file=a_file) for n in needles))
     assert done.stdout == ""
     assert not (tmp_path / "results").exists()  # nothing written
     assert time.monotonic() - t0 < 300  # (a generous bound: no grid ran first)
@@ -83,6 +87,8 @@ def test_bad_input_is_exit_2_and_one_line(
         (["sgr", "--grid-step", "1.0"], "--grid-step"),
         (["demo", "--grid-step", "0"], "--grid-step"),
         (["ros-sweep", "--bags", "/proc/foo"], "--bags"),
+        (["reproduce", "--doc", "/proc/foo/REPRODUCTION.md"], "--doc"),
+        (["reproduce", "--fig-dir", "/proc/foo"], "--fig-dir"),
         (["bag-recover", "missing.mcap"], "SRC"),
         (["sweep", "--param", "L_r=0.5", "--task-threads", "0"], "--task-threads"),
         (["optimize", "--vary", "L_r=0.5:1.0", "--task-threads", "-2"], "--task-threads"),
@@ -107,11 +113,18 @@ def test_an_unchecked_os_error_is_one_line(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """The safety net of main(): an OSError a subcommand did not turn into an error of its
-    own is one line and exit status 1, not a traceback (`reproduce` checks no --out)."""
+    own is one line and exit status 1, not a traceback (every command checks its output
+    paths first, so the failure is made here: a write after the work that fails)."""
+    import gripper_sim.cli.reproduce as reproduce
+
+    def fails(_args: object) -> int:
+        raise PermissionError(errno.EACCES, "Permission denied", "/proc/foo/reproduce.json")
+
+    monkeypatch.setattr(reproduce, "run", fails)
     monkeypatch.chdir(tmp_path)
-    assert main(["reproduce", "--out", "/proc/foo"]) == 1
+    assert main(["reproduce"]) == 1
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "/proc/foo" in err, err
+    assert err == "gripper-sim reproduce: error: /proc/foo/reproduce.json: Permission denied", err
 
 
 #: Patches run in the child before main(): each fills the disk at one write.
