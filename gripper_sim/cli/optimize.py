@@ -11,7 +11,9 @@ each range.
 Output in `--out` (default results/optimize): points.jsonl (every evaluation, reused by a
 rerun), evaluations.csv, evaluations.png (unless --no-plots) and summary.json. stdout: the
 optimum, the number of grid evaluations and the design guidelines, or with --json one
-JSON object.
+JSON object. stderr: before the work, the lattice's size and a bound on the refinement
+evaluations; after the first evaluation computed, the estimate of the rest (cli.estimate,
+as for `sweep`).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from pathlib import Path
 
 from ..analysis.optimize import (
     OptimizeSettings,
+    OptimizeStart,
     design_guidelines,
     optimize,
     parse_bound,
@@ -32,6 +35,7 @@ from ..analysis.optimize import (
 from ..analysis.sweep import evaluator_for
 from ..errors import InputError
 from . import simulate as _simulate
+from .estimate import Estimate, Stage
 from .guards import positive_int, writable_dir, write_failure
 from .sweep import add_scale_out_arguments, grid_step_si
 
@@ -111,22 +115,37 @@ def run(args: argparse.Namespace) -> int:
     out = writable_dir(args.out)
     evaluator = evaluator_for(args.scheduler, args.task_threads)
 
-    def started(n_explore: int, n_stored: int, n_stale: int) -> None:
+    estimate = Estimate("optimize", "evaluation")
+
+    def started(s: OptimizeStart) -> None:
         stored = (
-            f"; {n_stored} stored evaluations in {out} (those that match are reused)"
-            if n_stored
+            f"; {s.stored} stored evaluations in {out} (those that match are reused)"
+            if s.stored
             else ""
         )
-        if n_stale:
+        if s.stale:
             stored += (
-                f"; {n_stale} stored evaluations were computed by another version of "
+                f"; {s.stale} stored evaluations were computed by another version of "
                 "the model and are not reused"
             )
         print(
-            f"optimize: exploring {n_explore} points, then refining ({evaluator.description})"
-            + stored,
+            f"optimize: exploring {s.explore} points ({s.explore_todo} to compute), then "
+            f"refining: up to {s.refine_at_most} evaluations at the requested grid step "
+            f"({evaluator.description})" + stored,
             file=sys.stderr,
             flush=True,
+        )
+        estimate.started(
+            Stage(s.explore_todo, "exploration points"),
+            Stage(
+                s.refine_at_most,
+                "refinement evaluations"
+                + (
+                    f" (each about {s.refine_cost:.1f}x the starts)" if s.refine_cost > 1.05 else ""
+                ),
+                cost=s.refine_cost,
+                at_most=True,
+            ),
         )
 
     try:
@@ -139,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume,
             progress=args.progress,
             on_start=started,
+            on_evaluation=lambda e: estimate.point(e, 0 if e.stage == "explore" else 1),
         )
     except OSError as exc:  # the store could not be written (e.g. a full disk)
         raise write_failure(out, exc, f"the evaluations stored before are kept in {out}") from None

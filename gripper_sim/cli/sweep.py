@@ -27,7 +27,6 @@ import argparse
 import json
 import math
 import sys
-import time
 from pathlib import Path
 
 from ..analysis.sweep import (
@@ -47,6 +46,7 @@ from ..analysis.sweep import (
 )
 from ..errors import InputError
 from . import simulate as _simulate
+from .estimate import Estimate
 from .guards import positive_int, writable_dir, write_failure
 
 NAME = "sweep"
@@ -131,34 +131,6 @@ def grid_step_si(step: float | None, units: str, flag: str = "--grid-step") -> f
     if not math.isfinite(step) or step <= 0.0:
         raise InputError(flag, step, "must be a positive length")
     return step * 1e-3 if units == "paper" else step
-
-
-class Estimate:
-    """`on_point` of a sweep: after the first computed point, one line on stderr with
-    the time it took and the estimate for the rest."""
-
-    def __init__(self, what: str) -> None:
-        self.what = what
-        self.t0 = time.perf_counter()
-        self.todo: int | None = None
-        self.told = False
-
-    def started(self, todo: int) -> None:
-        self.todo = todo
-        self.t0 = time.perf_counter()
-
-    def point(self, _result: object) -> None:
-        if self.told or not self.todo or self.todo < 2:
-            return
-        self.told = True
-        first = time.perf_counter() - self.t0
-        rest = first * (self.todo - 1)
-        print(
-            f"{self.what}: the first point took {first:.1f} s; about {rest:.0f} s for the "
-            f"other {self.todo - 1}",
-            file=sys.stderr,
-            flush=True,
-        )
 
 
 def params_table() -> str:

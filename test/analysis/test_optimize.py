@@ -121,6 +121,58 @@ def test_trend_statements_follow_the_data() -> None:
     )
 
 
+@pytest.mark.parametrize(
+    ("bounds", "settings", "expected"),
+    [
+        # 1 input, 5 points: spacing 1/4 halved twice to 1/16 <= 0.1; 2 neighbours each
+        ([op.Bound("L_r", 0.5, 1.0)], {"explore": 5, "seeds": 1, "xtol": 0.1}, 1 + 2 * 1 * 2),
+        # 2 inputs, 9 points: 1/8 halved three times to 1/64 <= 0.02; 8 neighbours each
+        (
+            [op.Bound("L_r", 0.5, 1.0), op.Bound("E_over_S", 0.0, 0.06)],
+            {"xtol": 0.02},
+            2 + 3 * 2 * 8,
+        ),
+        # 3 inputs, 5 points: 1/4 halved three times to 1/32 <= 0.05; 6 compass neighbours
+        (
+            [
+                op.Bound("L_r", 0.5, 1.0),
+                op.Bound("E_over_S", 0.0, 0.06),
+                op.Bound("mu_S", 0.3, 0.6),
+            ],
+            {"xtol": 0.05},
+            2 + 3 * 2 * 6,
+        ),
+    ],
+)
+def test_the_refinement_stays_within_its_announced_bound(
+    bounds: list[op.Bound], settings: dict[str, Any], expected: int
+) -> None:
+    """on_start announces the lattice and a bound on the refinement evaluations (what the
+    time estimate is made of), on_evaluation sees each computed one; the search keeps
+    within the bound, and with one seed inside the box meets it."""
+    st = op.OptimizeSettings(grid_step=STEP, coarse_step=2 * STEP, **settings)
+    assert op.refinement_bound(bounds, st) == expected
+    starts: list[op.OptimizeStart] = []
+    seen: list[op.Evaluation] = []
+    res = op.optimize(
+        GraspInputs(),
+        bounds,
+        st,
+        evaluator=fake(lambda i: 0.2 - (i.L_r - 0.74) ** 2),
+        on_start=starts.append,
+        on_evaluation=seen.append,
+    )
+    (start,) = starts
+    n = st.explore_count(len(bounds))
+    assert start.explore == start.explore_todo == n ** len(bounds)
+    assert start.refine_at_most == expected and start.refine_cost == pytest.approx(4.0)
+    assert seen == [e for e in res.evaluations if not e.reused] and len(seen) == res.computed
+    refined = sum(1 for e in res.evaluations if e.stage == "refine")
+    assert 0 < refined <= expected
+    if len(bounds) == 1:
+        assert refined == expected
+
+
 def test_two_inputs(tmp_path: Path) -> None:
     res = op.optimize(
         GraspInputs(),
@@ -175,7 +227,16 @@ def test_cli_optimize(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
         str(out),
     ]
     assert main([*argv, "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    done = capsys.readouterr()
+    doc = json.loads(done.out)
+    # before the work: the counts; after the first evaluation: the estimate. 7 points, then
+    # 2 seeds, each with 2 neighbours at 2 levels (1/6 of the range halved to 1/24 <= 0.05)
+    count, estimate = done.err.splitlines()[:2]
+    assert count.startswith("optimize: exploring 7 points (7 to compute), then refining: up to 10 ")
+    assert estimate.startswith("optimize: the first evaluation took "), done.err
+    assert " s for the other 6 exploration points, then up to " in estimate, estimate
+    assert estimate.endswith(" s for up to 10 refinement evaluations"), estimate
+    assert sum(e["stage"] == "refine" for e in doc["evaluations"]) <= 10
     assert doc["n_evaluations"] == len(doc["evaluations"]) == doc["computed"]
     assert doc["optimum"]["sgr"] == max(e["sgr"] for e in doc["evaluations"] if e["fine"])
     assert doc["guidelines"][0]["kind"] == "optimum"
@@ -185,7 +246,8 @@ def test_cli_optimize(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
     text = capsys.readouterr()
     assert "optimum: L_r = " in text.out and "design guidelines" in text.out
     assert f"{doc['n_evaluations']} reused" in text.out
-    assert "those that match are reused" in text.err
+    assert "those that match are reused" in text.err and "(0 to compute)" in text.err
+    assert "the first evaluation took" not in text.err  # nothing computed: no estimate
 
 
 @pytest.mark.parametrize(

@@ -34,7 +34,7 @@ statement carries its counts.
 
 from .guidelines import design_guidelines
 from .outputs import plot_evaluations, write_outputs
-from .search import optimize
+from .search import OptimizeStart, optimize, refinement_bound
 from .settings import (
     Bound,
     Evaluation,
@@ -58,6 +58,8 @@ __all__ = [
     "step_counts",
     "neighbour_steps",
     "optimize",
+    "OptimizeStart",
+    "refinement_bound",
     "design_guidelines",
     "plot_evaluations",
     "write_outputs",

@@ -7,7 +7,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -29,7 +29,23 @@ from ..sweep import (
 from .guidelines import design_guidelines
 from .settings import COARSE_CAP_OVER_S, Bound, Evaluation, OptimizeResult, OptimizeSettings, Values
 
-__all__ = ["optimize"]
+__all__ = ["optimize", "OptimizeStart", "refinement_bound"]
+
+
+@dataclass(frozen=True)
+class OptimizeStart:
+    """What an optimisation is about to compute (given to `on_start`)."""
+
+    explore: int  # exploration lattice points
+    explore_stored: int  # of them, stored already (reused, not computed)
+    stored: int  # stored evaluations of this model (those that match are reused)
+    stale: int  # stored evaluations of another model version (never reused)
+    refine_at_most: int  # refinement evaluations at the requested step, at most
+    refine_cost: float  # starts of one, relative to an exploration point's
+
+    @property
+    def explore_todo(self) -> int:
+        return self.explore - self.explore_stored
 
 
 # --------------------------------------------------------------------------- search
@@ -43,9 +59,11 @@ class _Runner:
         evaluator: Evaluator,
         store: PointStore | None,
         progress: bool | None,
+        on_evaluation: Callable[[Evaluation], None] | None = None,
     ) -> None:
         from tqdm import tqdm
 
+        self.on_evaluation = on_evaluation
         self.base = base
         self.settings = settings
         self.evaluator = evaluator
@@ -101,6 +119,8 @@ class _Runner:
                     self.store.append(p, summary)
                 self._add(p, summary, stage, fine_step[p.key], reused=False)
                 self.bar.update(1)
+                if self.on_evaluation is not None:
+                    self.on_evaluation(self.done[p.key])
         return {req: self.done[p.key] for req, p in pts.items()}
 
     def _add(
@@ -168,6 +188,28 @@ def _stencil(c: Values, h: Sequence[float], bounds: Sequence[Bound]) -> list[Val
     return out
 
 
+def _spacings(bounds: Sequence[Bound], n: int, xtol: float) -> Iterable[list[float]]:
+    """The refinement's stencil spacing per input, level by level: from the lattice's,
+    halved (those still above xtol x range) until none is (0: that input is done)."""
+    h = [b.span / (n - 1) for b in bounds]
+    tol = [xtol * b.span for b in bounds]
+    while any(hk > tk for hk, tk in zip(h, tol, strict=True)):
+        h = [hk / 2.0 if hk > tk else 0.0 for hk, tk in zip(h, tol, strict=True)]
+        yield h
+
+
+def refinement_bound(bounds: Sequence[Bound], settings: OptimizeSettings) -> int:
+    """At most how many evaluations the refinement computes at the requested step: the
+    seeds, then at every level one stencil per centre (never more centres than seeds;
+    stencils that overlap, or clip to the box, or points stored already make it fewer)."""
+    dims = len(bounds)
+    n = settings.explore_count(dims)
+    seeds = min(settings.seeds, n**dims)
+    stencil = 3**dims - 1 if dims <= 2 else 2 * dims
+    levels = sum(1 for _ in _spacings(bounds, n, settings.xtol))
+    return seeds + levels * seeds * stencil
+
+
 def _plateau_pick(evals: Sequence[Evaluation], bounds: Sequence[Bound]) -> Evaluation:
     top = max(e.sgr for e in evals)
     tied = [e for e in evals if e.sgr == top]
@@ -184,15 +226,16 @@ def optimize(
     store_dir: str | Path | None = None,
     resume: bool = True,
     progress: bool | None = None,
-    on_start: Callable[[int, int, int], None] | None = None,
+    on_start: Callable[[OptimizeStart], None] | None = None,
+    on_evaluation: Callable[[Evaluation], None] | None = None,
 ) -> OptimizeResult:
     """Maximise SGR over the box `bounds` for the hand and object `base`.
 
     Every exploration point is validated (inputs and both grid steps) before any work.
     With `store_dir`, evaluations are stored in <store_dir>/points.jsonl (the sweep
     format) and reused by later runs (resume=False clears them first, after validation).
-    `on_start(n_explore, n_stored, n_stale)` is called before the first evaluation
-    (stale: stored evaluations of another model version, never reused).
+    `on_start(OptimizeStart)` is called before the first evaluation (what is to be
+    computed: for a time estimate), `on_evaluation(Evaluation)` after each one computed.
     """
     st = settings or OptimizeSettings()
     st.check()
@@ -210,7 +253,7 @@ def optimize(
     if directory is not None and directory.exists() and not directory.is_dir():
         raise InputError("--out", str(directory), "exists and is not a directory")
     lock: DirectoryLock | None = None
-    runner = _Runner(base, st, ev, None, progress)
+    runner = _Runner(base, st, ev, None, progress, on_evaluation)
     try:
         for v in lattice:  # validation before any work: inputs, coarse and fine grid steps
             runner.point(v, False)
@@ -225,7 +268,21 @@ def optimize(
             runner.stored = store.load()[0]
         if on_start is not None:
             stale = stale_count(runner.stored)
-            on_start(len(lattice), len(runner.stored) - stale, stale)
+            middle = lattice[len(lattice) // 2]
+            coarse_at, fine_at = runner.point(middle, False), runner.point(middle, True)
+            on_start(
+                OptimizeStart(
+                    explore=len(lattice),
+                    explore_stored=sum(
+                        runner.point(v, False).key in runner.stored for v in lattice
+                    ),
+                    stored=len(runner.stored) - stale,
+                    stale=stale,
+                    refine_at_most=refinement_bound(bds, st),
+                    refine_cost=(coarse_at.grid_step / fine_at.grid_step)
+                    ** 2,  # starts go as 1/step^2
+                )
+            )
         explored = runner.run([(v, False) for v in lattice], "explore")
         ranked = sorted(
             lattice,
@@ -233,10 +290,7 @@ def optimize(
         )
         centres = ranked[: st.seeds]
         runner.run([(c, True) for c in centres], "refine")
-        h = [b.span / (n - 1) for b in bds]
-        tol = [st.xtol * b.span for b in bds]
-        while any(hk > tk for hk, tk in zip(h, tol, strict=True)):
-            h = [hk / 2.0 if hk > tk else 0.0 for hk, tk in zip(h, tol, strict=True)]
+        for h in _spacings(bds, n, st.xtol):
             stencils = {c: _stencil(c, h, bds) for c in centres}
             got = runner.run([(v, True) for c in centres for v in [c, *stencils[c]]], "refine")
             new: list[Values] = []
