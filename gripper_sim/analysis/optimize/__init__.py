@@ -34,15 +34,17 @@ statement carries its counts.
 
 from .guidelines import design_guidelines
 from .outputs import plot_evaluations, write_outputs
-from .search import optimize
+from .search import OptimizeStart, optimize, refinement_bound
 from .settings import (
     Bound,
     Evaluation,
     Guideline,
     OptimizeResult,
     OptimizeSettings,
+    neighbour_steps,
     parse_bound,
     sign_test,
+    step_counts,
 )
 
 __all__ = [
@@ -53,7 +55,11 @@ __all__ = [
     "Guideline",
     "OptimizeResult",
     "sign_test",
+    "step_counts",
+    "neighbour_steps",
     "optimize",
+    "OptimizeStart",
+    "refinement_bound",
     "design_guidelines",
     "plot_evaluations",
     "write_outputs",
