@@ -3,6 +3,7 @@ per-tick messages are in gripper_sim.protocol.messages, which imports no ROS pac
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Mapping
 from typing import Any
 
@@ -10,7 +11,16 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["DATA_QOS", "latched_qos", "stamp", "nanoseconds", "status", "values_of"]
+__all__ = [
+    "DATA_QOS",
+    "latched_qos",
+    "matching_qos",
+    "message_class",
+    "stamp",
+    "nanoseconds",
+    "status",
+    "values_of",
+]
 
 _NS = 1_000_000_000
 
@@ -28,6 +38,28 @@ def latched_qos(depth: int = 1) -> QoSProfile:
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL,
     )
+
+
+def matching_qos(offered: list[QoSProfile], depth: int, *, keep_all: bool) -> QoSProfile:
+    """A subscription's QoS that matches every publisher offering `offered`: RELIABLE
+    unless one is best-effort (a reliable reader does not match it), TRANSIENT_LOCAL if
+    every one is (a transient-local reader does not match a volatile one), else VOLATILE;
+    KEEP_ALL if `keep_all`, else KEEP_LAST `depth`."""
+    best_effort = any(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in offered)
+    latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+def message_class(msgtype: str) -> Any:
+    """The Python message class of `msgtype` ('pkg/msg/Name'); ImportError, AttributeError
+    or ValueError if it is not installed or not such a name."""
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 #: /clock: per tick like the data (a reliable KEEP_LAST writer drops what a lagging reader
