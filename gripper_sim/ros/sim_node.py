@@ -26,7 +26,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
 
 from ..errors import InputError
 from ..model.params import GraspInputs
@@ -49,6 +48,7 @@ from .sim_parameters import (
     trial_refusal,
     value_error,
 )
+from .sim_services import TrialServices
 from .sim_sinks import SimSinks
 from .sim_streams import BAD_COMMAND, SimStreams, parse_command, warm_up
 from .spin import declare_executor_parameter, declare_typed, run_nodes
@@ -115,10 +115,15 @@ class SimNode(Node):
                 DiagnosticStatus, m.GRASP_OUTCOME, self._on_outcome, rm.latched_qos(10), raw=True
             )
 
-        self.create_service(Trigger, "~/reset", self._on_reset)
-        self.create_service(Trigger, "~/pause", self._on_pause)
-        self.create_service(Trigger, "~/resume", self._on_resume)
-        self.create_service(Trigger, "~/step", self._on_step)
+        self._trial_services = TrialServices(  # ~/reset, ~/pause, ~/resume, ~/step
+            self,
+            self._lock,
+            self._session,
+            reset=lambda: self._start_trial(self._inputs),
+            changed=self._publish_status,
+            wake=self._wake_loops,
+            step_count=lambda: int(self._param("step_count")),
+        )
         self.create_timer(1.0, self._diagnostics_timer)
         self.create_timer(0.25, self._republish_if_unanswered)
 
@@ -394,44 +399,6 @@ class SimNode(Node):
         self._publish_state()
 
     # ------------------------------------------------------------------ services
-    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
-        with self._lock:
-            why = trial_refusal(self._session)
-            if why is not None:
-                return _answer(response, False, why)
-            try:
-                self._start_trial(self._inputs)
-            except InputError as exc:
-                return _answer(response, False, f"{exc.field} = {exc.value!r}: {exc.allowed}")
-            x, y = self._session.inputs.x_i, self._session.inputs.y_i
-            trial = self._session.trial_id
-            return _answer(response, True, f"trial {trial} ready: object at x={x!r} y={y!r} m")
-
-    def _on_pause(self, request: Trigger.Request, response: Trigger.Response) -> Any:
-        with self._lock:
-            if not self._session.pause():
-                return _answer(response, False, "already paused")
-            self._publish_status()
-            return _answer(response, True, f"paused at t={self._session.engine.t!r} s")
-
-    def _on_resume(self, request: Trigger.Request, response: Trigger.Response) -> Any:
-        with self._lock:
-            if not self._session.resume():
-                return _answer(response, False, "not paused")
-            self._publish_status()
-            self._wake_loops()
-            return _answer(response, True, "resumed")
-
-    def _on_step(self, request: Trigger.Request, response: Trigger.Response) -> Any:
-        with self._lock:
-            if not self._session.paused:
-                why = "not paused: ~/step runs ticks only while paused (~/pause)"
-                return _answer(response, False, why)
-            n = int(self._param("step_count"))
-            budget = self._session.grant(n)
-            self._wake_loops()
-            return _answer(response, True, f"stepping {n} ticks ({budget} to go)")
-
     def _wake_loops(self) -> None:
         """Tick now if ticks may run again (lock held)."""
         if self._mode == "lockstep":
@@ -472,11 +439,6 @@ class SimNode(Node):
             with self._lock:
                 self._loop.ticks.save(path)
             self.get_logger().info(f"tick times written to {path}")
-
-
-def _answer(response: Trigger.Response, success: bool, message: str) -> Trigger.Response:
-    response.success, response.message = success, message
-    return response
 
 
 def _nodes() -> list[Node]:
