@@ -10,6 +10,11 @@ the simulator's topics and /tf exactly as the live view serves them
 the simulator receives from the controller (/joint_commands, /grasp/phase,
 /grasp/outcome). /diagnostics (wall-clock statistics) is left to the recorder node.
 
+Latched state that outlasts a trial (`once`: sim_node's /robot_description and
+/tf_static) is handed over again at every trial start and written into a bag only when it
+differs from what that bag holds of the topic: once per change in a session's bag, and at
+the start of every trial's bag, as a late transient-local subscriber would get it.
+
 With `split` = trial, a /trial_id opens the next trial's bag; a trial's bag stays open
 for the controller's late messages of it (its /grasp/outcome, /grasp/phase by their trial
 ids, /joint_commands by stamp) until its outcome is written into it, however many trials
@@ -25,6 +30,7 @@ from __future__ import annotations
 
 import struct
 import threading
+from collections.abc import Iterable
 from datetime import datetime
 from pathlib import Path
 
@@ -59,6 +65,7 @@ class _Open:
         self.start_ns = start_ns
         self.bag = bag
         self.outcome = False
+        self.held: dict[str, bytes] = {}  # topic in `once`: the message written last
 
 
 class SimRecording:
@@ -67,7 +74,12 @@ class SimRecording:
     watched = True  # the sim builds the per-tick messages for every sink that watches
 
     def __init__(
-        self, output: Path, bag_name: str, split: str, qos: dict[str, Qos] | None = None
+        self,
+        output: Path,
+        bag_name: str,
+        split: str,
+        qos: dict[str, Qos] | None = None,
+        once: Iterable[str] = (),
     ) -> None:
         if split not in SPLIT_MODES:
             raise InputError("record_split", split, "must be 'session' or 'trial'")
@@ -77,6 +89,7 @@ class SimRecording:
         self.bag_name = bag_name
         self.split = split
         self._qos = qos or {}
+        self._once = frozenset(once)
         self.written: list[tuple[Path, dict[str, int]]] = []
         self._errors: list[str] = []
         self._current: _Open | None = None
@@ -118,17 +131,23 @@ class SimRecording:
             raise InputError("record_output", str(self.output), str(exc)) from None
 
     # ------------------------------------------------------------------ sink
-    def log(self, topic: str, typename: str, data: bytes, log_ns: int) -> None:
-        """Write one message (CDR `data`, sim time `log_ns`) into the bag it belongs to."""
+    def log(self, topic: str, typename: str, data: bytes, log_ns: int) -> bool:
+        """Write one message (CDR `data`, sim time `log_ns`) into the bag it belongs to;
+        False if it was not written (trial mode before the first /trial_id, or a `once`
+        topic's message that bag holds already)."""
         with self._lock:
-            self._log(topic, typename, data, log_ns)
+            return self._log(topic, typename, data, log_ns)
 
-    def _log(self, topic: str, typename: str, data: bytes, log_ns: int) -> None:
+    def _log(self, topic: str, typename: str, data: bytes, log_ns: int) -> bool:
         if topic == m.TRIAL_ID and self.split == "trial":
             self._new_trial(struct.unpack_from("<I", data, 4)[0], log_ns)
         target = self._target(topic, data)
         if target is None:  # trial mode before the first /trial_id: nothing to file into
-            return
+            return False
+        if topic in self._once:
+            if target.held.get(topic) == data:
+                return False
+            target.held[topic] = data
         bag = target.bag
         if topic not in bag.conns:
             qos = self._qos.get(topic)
@@ -139,6 +158,7 @@ class SimRecording:
             if target is not self._current and target.trial is not None:
                 self._waiting.pop(target.trial, None)
                 self._close(target)
+        return True
 
     def _new_trial(self, trial: int, start_ns: int) -> None:
         previous = self._current

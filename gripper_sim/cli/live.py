@@ -146,14 +146,18 @@ class LiveTrial:
 
 
 def announce_trial(view: LiveView, inputs: GraspInputs, trial_id: int, start_ns: int) -> None:
-    """Serve the latched messages of a new trial: /trial_id, then the scene of its first
-    state (/tf, then /hand/markers), all at sim time `start_ns`."""
+    """Serve the latched messages of a new trial: /trial_id, the hand's frames
+    (/robot_description, /tf_static), then the scene of its first state (/tf, then
+    /hand/markers), all at sim time `start_ns`."""
     from ..protocol import messages as m
     from ..protocol import ticks as live
 
     t0 = m.split_ns(start_ns)
     view.log(m.TRIAL_ID, live.TYPES[m.TRIAL_ID], live.trial_id_cdr(trial_id), start_ns)
-    for topic, typename, data in live.trial_messages(inputs, t0):
+    for topic, typename, data in [
+        *live.frame_messages(inputs, t0),
+        *live.trial_messages(inputs, t0),
+    ]:
         view.log(topic, typename, data, start_ns)
 
 

@@ -31,6 +31,8 @@ __all__ = [
     "FRAME_PARENTS",
     "TF_TOPIC",
     "TF_TYPE",
+    "TF_STATIC_TOPIC",
+    "ROBOT_DESCRIPTION_TOPIC",
     "CONTACT_MARKERS",
     "Transform2D",
     "link_transforms",
@@ -38,6 +40,7 @@ __all__ = [
     "tf_links_cdr",
     "tf_object_cdr",
     "tf_tree_cdr",
+    "tf_cdr",
     "hand_marker_specs",
     "hand_markers_cdr",
     "arrow_scale",
@@ -58,6 +61,11 @@ FRAME_PARENTS: dict[str, str] = {
 }
 TF_TOPIC = "/tf"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
+#: The frames fixed for a trial (the fingertips, protocol/urdf.py): latched, as tf2's
+#: StaticTransformBroadcaster sends them.
+TF_STATIC_TOPIC = "/tf_static"
+#: The URDF of the trial's hand (std_msgs/String, latched, as robot_state_publisher's).
+ROBOT_DESCRIPTION_TOPIC = "/robot_description"
 CONTACT_MARKERS = "/contact/markers"
 #: Longest force arrow, in disk radii.
 ARROW_MAX_R = 3.0
@@ -136,6 +144,18 @@ def tf_tree_cdr(
     stamped t: a client that keeps only the last /tf message can place every frame."""
     transforms = [*link_transforms(P, L_L, q), object_transform(pose)]
     return TF_TREE_CDR.pack(*_tf_runs(transforms, t))
+
+
+@lru_cache(maxsize=8)
+def _fixed_layout(frames: tuple[tuple[str, str], ...]) -> Layout:
+    return _tf_layout(frames)
+
+
+def tf_cdr(transforms: Sequence[Transform2D], t: tuple[int, int]) -> bytes:
+    """tf2_msgs/TFMessage of any (child, parent, x, y, yaw) transforms, each stamped t
+    (e.g. /tf_static: the fingertips of protocol/urdf.py)."""
+    layout = _fixed_layout(tuple((child, parent) for child, parent, *_ in transforms))
+    return layout.pack(*_tf_runs(transforms, t))
 
 
 # ---------------------------------------------------------------------- markers

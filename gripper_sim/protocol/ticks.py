@@ -6,6 +6,9 @@ a tick, built by the same functions (`messages`, `scene`), plus /tf: the whole f
 panel needs to place the frame-locked hand markers (display frame `palm`).
 `trial_messages` gives the scene of a new trial: /tf of its first state, then
 /hand/markers, so that no marker is ever older than the first transform of its frame.
+`frame_messages` gives the hand's latched frames, /robot_description (the URDF) and
+/tf_static (the fingertips): they outlast a trial, so sim_node hands the current ones to
+its live view and bags at every trial start (FRAME_TOPICS), whenever they were published.
 The rules of *when* (publish_every, the marker rate, which contact bodies) stay with the
 caller, so the live view shows what sim_node publishes.
 """
@@ -21,14 +24,17 @@ from ..model.params import BODY_NAMES, GraspInputs
 from . import messages as m
 from . import scene
 from .cdr import Layout
+from .urdf import description_cdr, robot_description, tip_static_cdr
 
 __all__ = [
     "LiveMessage",
     "TYPES",
     "LATCHED_TOPICS",
     "LIVE_LATCHED",
+    "FRAME_TOPICS",
     "tick_messages",
     "trial_messages",
+    "frame_messages",
     "trial_id_cdr",
     "phase_text",
     "contact_text",
@@ -46,12 +52,15 @@ WRENCH = "geometry_msgs/msg/WrenchStamped"
 POINT = "geometry_msgs/msg/PointStamped"
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 STATUS = "diagnostic_msgs/msg/DiagnosticStatus"
+STRING = "std_msgs/msg/String"
 
 #: Message type of every topic the live view serves.
 TYPES: dict[str, str] = {
     m.JOINT_STATES: JOINT_STATE,
     m.JOINT_COMMANDS: JOINT_STATE,
     scene.TF_TOPIC: scene.TF_TYPE,
+    scene.TF_STATIC_TOPIC: scene.TF_TYPE,
+    scene.ROBOT_DESCRIPTION_TOPIC: STRING,
     m.CLOCK: CLOCK,
     m.OBJECT_POSE: POSE,
     m.OBJECT_TWIST: TWIST,
@@ -66,17 +75,21 @@ TYPES: dict[str, str] = {
     m.GRASP_PHASE: STATUS,
     m.GRASP_OUTCOME: STATUS,
 }
+#: The hand's latched frames: they hold until the hand changes, across trials.
+FRAME_TOPICS: tuple[str, ...] = (scene.ROBOT_DESCRIPTION_TOPIC, scene.TF_STATIC_TOPIC)
 #: Transient-local in ROS: their last message is sent again to a client that subscribes.
 LATCHED_TOPICS: tuple[str, ...] = (
+    *FRAME_TOPICS,
     m.MARKERS,
     m.TRIAL_ID,
     m.TRIAL_STATUS,
     m.GRASP_PHASE,
     m.GRASP_OUTCOME,
 )
-#: What the live view hands a client that subscribes late: the latched topics and the
-#: current scene (frame tree, force arrows and phase text, torque thresholds), so a client
-#: that joins after the trial draws its last state.
+#: What the live view hands a client that subscribes late: the latched topics (the URDF
+#: and the fingertip frames among them) and the current scene (frame tree, force arrows
+#: and phase text, torque thresholds), so a client that joins after the trial draws its
+#: last state.
 LIVE_LATCHED: tuple[str, ...] = (
     *LATCHED_TOPICS,
     scene.TF_TOPIC,
@@ -163,4 +176,13 @@ def trial_messages(inputs: GraspInputs, t: m.Stamp) -> list[LiveMessage]:
     return [
         (scene.TF_TOPIC, scene.TF_TYPE, tree),
         (m.MARKERS, MARKER_ARRAY, scene.hand_markers_cdr(inputs, t)),
+    ]
+
+
+def frame_messages(inputs: GraspInputs, t: m.Stamp) -> list[LiveMessage]:
+    """The hand's latched frames (FRAME_TOPICS order): /robot_description (the URDF of
+    `inputs`) and /tf_static (its fingertips, stamped `t`)."""
+    return [
+        (scene.ROBOT_DESCRIPTION_TOPIC, STRING, description_cdr(robot_description(inputs))),
+        (scene.TF_STATIC_TOPIC, scene.TF_TYPE, tip_static_cdr(inputs, t)),
     ]

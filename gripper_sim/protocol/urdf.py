@@ -17,6 +17,10 @@ robot_state_publisher) puts it:
 - fixed joints to `link_C_tip` and `link_D_tip`, the centres of the fingertips' rounded
   ends (L_U along the upper links): the static part of the tree (/tf_static).
 
+`description_cdr` and `tip_static_cdr` pack the description (std_msgs/String) and the
+fingertip frames (tf2_msgs/TFMessage) as the CDR bytes sim_node publishes on
+/robot_description and /tf_static and hands to its live view and bags.
+
 Numbers are written with `repr`, so the description is exact to the last bit.
 """
 
@@ -26,9 +30,18 @@ import math
 from xml.sax.saxutils import quoteattr
 
 from ..model.params import JOINT_NAMES, GraspInputs
-from .scene import DISPLAY_FRAME, LINK_FRAMES
+from .cdr import Layout
+from .scene import DISPLAY_FRAME, LINK_FRAMES, tf_cdr
 
-__all__ = ["ROBOT_NAME", "TIP_FRAMES", "TIP_PARENTS", "robot_description", "tip_transforms"]
+__all__ = [
+    "ROBOT_NAME",
+    "TIP_FRAMES",
+    "TIP_PARENTS",
+    "robot_description",
+    "tip_transforms",
+    "description_cdr",
+    "tip_static_cdr",
+]
 
 ROBOT_NAME = "gripper_sim"
 #: Fingertip frames (fixed to the upper links) and their parents.
@@ -103,6 +116,16 @@ def _joint(
 def tip_transforms(inputs: GraspInputs) -> list[tuple[str, str, float, float, float]]:
     """(child, parent, x m, y m, yaw rad) of the fingertip frames: constant for a trial."""
     return [(tip, TIP_PARENTS[tip], inputs.L_U, 0.0, 0.0) for tip in TIP_FRAMES]
+
+
+def tip_static_cdr(inputs: GraspInputs, t: tuple[int, int]) -> bytes:
+    """/tf_static (tf2_msgs/TFMessage) of the fingertip frames of `inputs`, stamped t."""
+    return tf_cdr(tip_transforms(inputs), t)
+
+
+def description_cdr(description: str) -> bytes:
+    """/robot_description (std_msgs/String) carrying the URDF text `description`."""
+    return Layout().string(description).done().pack()
 
 
 def robot_description(inputs: GraspInputs) -> str:

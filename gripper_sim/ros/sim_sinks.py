@@ -33,7 +33,7 @@ class Sink(Protocol):
     @property
     def watched(self) -> bool: ...
 
-    def log(self, topic: str, typename: str, data: bytes, log_ns: int) -> None: ...
+    def log(self, topic: str, typename: str, data: bytes, log_ns: int) -> object: ...
 
 
 class SimSinks:
@@ -61,10 +61,12 @@ class SimSinks:
         return [sink for sink in self.sinks if sink.watched]
 
     def log(self, topic: str, data: bytes, log_ns: int) -> None:
-        """One message to every sink, logged at sim time `log_ns`."""
-        for sink in self.sinks:
-            sink.log(topic, live.TYPES[topic], data, max(log_ns, 0))
-        if self._recording is not None:
+        """One message to every sink, logged at sim time `log_ns` (counted in `recorded`
+        when the own bags wrote it)."""
+        typename, ns = live.TYPES[topic], max(log_ns, 0)
+        if self._live is not None:
+            self._live.log(topic, typename, data, ns)
+        if self._recording is not None and self._recording.log(topic, typename, data, ns):
             self.recorded[topic] = self.recorded.get(topic, 0) + 1
 
     def recorded_values(self) -> dict[str, str]:
@@ -93,7 +95,7 @@ class SimSinks:
         name = str(node.get_parameter("record_bag_name").value) or default_bag_name()
         split = str(node.get_parameter("record_split").value)
         qos = {topic: to_bag_qos(q) for topic, q in RECORDED_QOS.items()}
-        recording = SimRecording(Path(output), name, split, qos)
+        recording = SimRecording(Path(output), name, split, qos, once=live.FRAME_TOPICS)
         self._logger.info(
             f"recording in-process to {output}/{name}"
             + ("_trial<NNNN>" if recording.split == "trial" else "")

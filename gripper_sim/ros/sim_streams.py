@@ -93,7 +93,8 @@ class SimStreams:
         }
         #: /tf, /tf_static and /robot_description (set by sim_node); /tf is built only
         #: while it has a subscriber or a sink watches, and is not counted per trial (a
-        #: recorder writes its own /tf from /joint_states and /object/pose).
+        #: recorder writes its own /tf from /joint_states and /object/pose); the two
+        #: latched ones go to the sinks at every trial start.
         self.frames: TfPublisher | None = None
         self._sinks = sinks
         self.counts: dict[str, int] = dict.fromkeys(PER_TRIAL_TOPICS, 0)
@@ -178,7 +179,9 @@ class SimStreams:
 
     def new_trial(self, session: TrialSession, start_ns: int) -> None:
         """Counts from 0 for the new trial of `session` whose first state is stamped
-        `start_ns`; its /trial_id and latched scene (/hand/markers) published."""
+        `start_ns`; its /trial_id and latched scene (/hand/markers) published, and the
+        frames' latched messages (/robot_description, /tf_static) handed to the sinks
+        after the /trial_id (that opens a trial's bag), whether new or not."""
         self.counts = dict.fromkeys(PER_TRIAL_TOPICS, 0)
         self.unreported = False
         self._next_marker_ns = start_ns
@@ -192,6 +195,10 @@ class SimStreams:
             self.frames.new_trial(session.inputs, t0)
         if self._sinks:
             self._sinks.log(m.TRIAL_ID, serialize_message(trial_id), start_ns)
+            # latched: the current URDF and fingertips, even when published at an earlier
+            # trial, so that each trial's bag (and a late live client) has them
+            for topic, data in self.frames.latched if self.frames is not None else ():
+                self._sinks.log(topic, data, start_ns)
             for topic, _, data in live.trial_messages(session.inputs, t0):
                 self._sinks.log(topic, data, start_ns)
 

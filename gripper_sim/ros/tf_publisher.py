@@ -12,13 +12,14 @@
   robot_state_publisher) and the read-only-by-convention parameter `robot_description`:
   the URDF of the trial's hand (protocol/urdf.py), replaced when a trial's geometry
   differs from the previous one.
+
+Both latched messages are published as the CDR bytes of protocol/urdf.py, and `latched`
+keeps the current ones: sim_node hands them to its live view and its own bags at every
+trial start (sim_streams.py), as a transient-local subscriber joining then would get them.
 """
 
 from __future__ import annotations
 
-import math
-
-from geometry_msgs.msg import TransformStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -30,8 +31,8 @@ from tf2_msgs.msg import TFMessage
 from ..model.params import GraspInputs
 from ..protocol import messages as m
 from ..protocol import scene
-from ..protocol.urdf import robot_description, tip_transforms
-from . import msgs as rm
+from ..protocol import ticks as live
+from ..protocol.urdf import description_cdr, robot_description, tip_static_cdr, tip_transforms
 
 __all__ = [
     "TF_STATIC_TOPIC",
@@ -39,10 +40,9 @@ __all__ = [
     "TF_QOS",
     "TF_STATIC_QOS",
     "TfPublisher",
-    "static_message",
 ]
 
-TF_STATIC_TOPIC = "/tf_static"
+TF_STATIC_TOPIC = scene.TF_STATIC_TOPIC
 ROBOT_DESCRIPTION = "robot_description"
 #: tf2_ros's DynamicBroadcasterQoS: reliable, volatile, keep last 100.
 TF_QOS = QoSProfile(
@@ -57,22 +57,6 @@ TF_STATIC_QOS = QoSProfile(
 )
 
 
-def static_message(inputs: GraspInputs, ns: int) -> TFMessage:
-    """/tf_static of a trial: the fingertip frames, stamped `ns` (the trial's start)."""
-    out = TFMessage()
-    for child, parent, x, y, yaw in tip_transforms(inputs):
-        tf = TransformStamped()
-        tf.header.stamp = rm.stamp(ns)
-        tf.header.frame_id = parent
-        tf.child_frame_id = child
-        tf.transform.translation.x = x
-        tf.transform.translation.y = y
-        tf.transform.rotation.z = math.sin(0.5 * yaw)
-        tf.transform.rotation.w = math.cos(0.5 * yaw)
-        out.transforms.append(tf)
-    return out
-
-
 class TfPublisher:
     """The publishers and the parameter of the module docstring, on sim_node's node."""
 
@@ -81,10 +65,13 @@ class TfPublisher:
         self._updating = False
         self._description = robot_description(inputs)
         self._static_key: tuple[float, ...] | None = None
+        self._latched: dict[str, bytes] = {}  # topic: the CDR bytes last published
         #: sim_node publishes the per-tick /tf bytes on this publisher.
         self.tf_publisher: Publisher = node.create_publisher(TFMessage, scene.TF_TOPIC, TF_QOS)
         self._static_pub = node.create_publisher(TFMessage, TF_STATIC_TOPIC, TF_STATIC_QOS)
-        self._description_pub = node.create_publisher(String, "/robot_description", TF_STATIC_QOS)
+        self._description_pub = node.create_publisher(
+            String, scene.ROBOT_DESCRIPTION_TOPIC, TF_STATIC_QOS
+        )
         node.declare_parameter(
             ROBOT_DESCRIPTION,
             self._description,
@@ -94,7 +81,7 @@ class TfPublisher:
             ),
         )
         node.add_on_set_parameters_callback(self._on_set_parameters)
-        self._description_pub.publish(String(data=self._description))
+        self._publish(scene.ROBOT_DESCRIPTION_TOPIC, description_cdr(self._description))
 
     @property
     def tf_wanted(self) -> bool:
@@ -106,6 +93,17 @@ class TfPublisher:
     def description(self) -> str:
         """The URDF now published."""
         return self._description
+
+    @property
+    def latched(self) -> list[tuple[str, bytes]]:
+        """(topic, CDR bytes) of the latched messages published last, in FRAME_TOPICS
+        order: what a transient-local subscriber joining now gets."""
+        return [(t, self._latched[t]) for t in live.FRAME_TOPICS if t in self._latched]
+
+    def _publish(self, topic: str, data: bytes) -> None:
+        pub = self._description_pub if topic == scene.ROBOT_DESCRIPTION_TOPIC else self._static_pub
+        pub.publish(data)
+        self._latched[topic] = data
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         if not self._updating and any(p.name == ROBOT_DESCRIPTION for p in params):
@@ -127,9 +125,8 @@ class TfPublisher:
             finally:
                 self._updating = False
             self._description = description
-            self._description_pub.publish(String(data=description))
+            self._publish(scene.ROBOT_DESCRIPTION_TOPIC, description_cdr(description))
         key = tuple(v for _, _, *pose in tip_transforms(inputs) for v in pose)
         if key != self._static_key:
             self._static_key = key
-            ns = t0[0] * 1_000_000_000 + t0[1]
-            self._static_pub.publish(static_message(inputs, ns))
+            self._publish(scene.TF_STATIC_TOPIC, tip_static_cdr(inputs, t0))
