@@ -4,7 +4,9 @@ First the filing rules of SimRecording without ROS (late controller messages go 
 own trial's bag, existing bags are refused), then a real sim_node in lockstep with the
 controller in its process writing one bag per trial: every tick of each grasp is in its
 trial's bag and equals `simulate()` bit for bit, each command answering a tick is there,
-the outcome is in the right bag, and every frame resolves to palm (docs/FOXGLOVE.md).
+the outcome is in the right bag, every frame resolves to palm (docs/FOXGLOVE.md), and
+every bag starts with the latched URDF and fingertip frames of its trial's hand (the
+third trial's hand differs; the second's were published at the first trial).
 """
 
 from __future__ import annotations
@@ -27,10 +29,18 @@ from gripper_sim.errors import InputError
 from gripper_sim.model.engine import simulate
 from gripper_sim.model.params import GraspInputs
 from gripper_sim.protocol import messages as m
+from gripper_sim.protocol.scene import ROBOT_DESCRIPTION_TOPIC
+from gripper_sim.protocol.urdf import TIP_FRAMES, description_cdr, robot_description
 from gripper_sim.ros import msgs as rm
 from gripper_sim.ros.client import GraspClient, GraspResult
 
-STARTS = [(0.0, 0.12), (0.05, 0.08), (0.09, 0.06)]
+#: (x_i, y_i, hand changes) of each trial: the third has longer upper links.
+STARTS: list[tuple[float, float, dict[str, float]]] = [
+    (0.0, 0.12, {}),
+    (0.05, 0.08, {}),
+    (0.09, 0.06, {"L_U": 0.045}),
+]
+SIM = "/gripper_sim"
 UINT32 = "std_msgs/msg/UInt32"
 STATUS = "diagnostic_msgs/msg/DiagnosticStatus"
 
@@ -90,6 +100,29 @@ def test_a_trials_bag_waits_for_its_outcome_however_many_trials_begin(tmp_path: 
     assert m.GRASP_OUTCOME not in written[four]
 
 
+def test_latched_frames_open_every_trial_bag_and_a_session_bag_once(tmp_path: Path) -> None:
+    """A `once` topic handed over again at each trial start is written into each trial's
+    bag (after its /trial_id), and into a session's bag only when it changed."""
+    string = "std_msgs/msg/String"
+    urdf_a, urdf_b = (description_cdr(f"<robot name='{n}'/>") for n in "ab")
+    for split, bag_of in (
+        ("trial", lambda k: trial_bag_path(tmp_path, "run", k)),
+        ("session", None),
+    ):
+        rec = SimRecording(tmp_path, "run", split, once=[ROBOT_DESCRIPTION_TOPIC])
+        for k, urdf in ((1, urdf_a), (2, urdf_a), (3, urdf_b)):
+            rec.log(m.TRIAL_ID, UINT32, _uint32(k), k * 1_000)
+            assert rec.log(ROBOT_DESCRIPTION_TOPIC, string, urdf, k * 1_000) is (
+                split == "trial" or k != 2
+            )
+        written = dict(rec.close())
+        if bag_of is None:
+            assert written[tmp_path / "run"] == {m.TRIAL_ID: 3, ROBOT_DESCRIPTION_TOPIC: 2}
+        else:
+            for k in (1, 2, 3):
+                assert written[bag_of(k)] == {m.TRIAL_ID: 1, ROBOT_DESCRIPTION_TOPIC: 1}
+
+
 def test_existing_bags_are_refused_before_anything_is_written(tmp_path: Path) -> None:
     trial_bag_path(tmp_path, "run", 7).mkdir(parents=True)
     with pytest.raises(InputError, match=r"record_bag_name.*exists already"):
@@ -132,7 +165,11 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Recorded]:
         )
         probe.spin_for(1.0)
         client = GraspClient(probe.node, executor=probe.executor)
-        results = [client.grasp_at(x, y, timeout=TIMEOUT) for x, y in STARTS]
+        results = []
+        for x, y, hand in STARTS:
+            if hand:
+                assert all(ok for ok, _ in probe.set_params(SIM, hand))
+            results.append(client.grasp_at(x, y, timeout=TIMEOUT))
         probe.spin_for(1.0)
         assert procs.stop(sim, signal.SIGTERM) == 0, procs.output(sim)
         paths = {r.trial_id: trial_bag_path(out, "own", r.trial_id) for r in results}
@@ -147,9 +184,9 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Recorded]:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_every_tick_of_each_grasp_is_in_its_bag(recorded: Recorded) -> None:
-    for (x, y), result in zip(STARTS, recorded.results, strict=True):
+    for (x, y, hand), result in zip(STARTS, recorded.results, strict=True):
         bag = recorded.bags[result.trial_id]
-        expected = simulate(GraspInputs(x_i=x, y_i=y))
+        expected = simulate(GraspInputs(x_i=x, y_i=y, **hand))
         (ready,) = [
             {kv.key: kv.value for kv in s.values}
             for s in bag.messages["/trial/status"]
@@ -192,7 +229,34 @@ def test_own_bags_are_foxglove_scenes(recorded: Recorded) -> None:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_own_bags_have_one_clock(recorded: Recorded) -> None:
-    """Read with `mcap`: every stamped message's log time is its header stamp."""
+    """Read with `mcap`: every stamped message's log time is its header stamp, but for a
+    latched /tf_static published at an earlier trial (handed over with its stamp)."""
     for path in recorded.paths.values():
         checked, wrong = stamp_mismatches(path)
+        wrong = [w for w in wrong if not (w[0] == "/tf_static" and w[2] < w[1])]
         assert checked > 1_000 and not wrong, wrong[:5]
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_every_trial_bag_starts_with_its_hands_frames(recorded: Recorded) -> None:
+    """Each trial's bag holds one /robot_description, the URDF of that trial's hand, and
+    one /tf_static, its fingertips, both logged at the trial's start with the /trial_id
+    that opened the bag, also when sim_node published them at an earlier trial."""
+    published: list[int] = []
+    for (x, y, hand), result in zip(STARTS, recorded.results, strict=True):
+        inputs = GraspInputs(x_i=x, y_i=y, **hand)
+        bag = recorded.bags[result.trial_id]
+        (start,) = bag.log_times[m.TRIAL_ID]  # the trial's start: it opened the bag
+        for topic in ("/robot_description", "/tf_static"):
+            assert bag.log_times[topic] == [start], (result.trial_id, topic)
+        assert bag.schemas["/robot_description"][:2] == ("std_msgs/msg/String", "ros2msg")
+        assert bag.schemas["/tf_static"][:2] == ("tf2_msgs/msg/TFMessage", "ros2msg")
+        (description,) = bag.messages["/robot_description"]
+        assert description.data == robot_description(inputs), result.trial_id
+        (static,) = bag.messages["/tf_static"]
+        tips = {tr.child_frame_id: tr.transform.translation.x for tr in static.transforms}
+        assert tips == dict.fromkeys(TIP_FRAMES, inputs.L_U), result.trial_id
+        # stamped at the trial that published it: the new hand's own, else an earlier one
+        published.append(ns_of(static.transforms[0].header.stamp))
+        assert published[-1] == start if hand else published[-1] == published[0] < start

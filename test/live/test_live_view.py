@@ -24,6 +24,7 @@ import subprocess
 import sys
 import threading
 import time
+import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -37,8 +38,9 @@ from gripper_sim.errors import InputError
 from gripper_sim.live import wire
 from gripper_sim.live.server import LiveView, message_definition
 from gripper_sim.model.engine import Engine, simulate
-from gripper_sim.model.params import GraspInputs
+from gripper_sim.model.params import JOINT_NAMES, GraspInputs
 from gripper_sim.protocol import ticks as live
+from gripper_sim.protocol.urdf import TIP_FRAMES, robot_description
 
 REPO = Path(__file__).resolve().parents[2]
 TIMEOUT = 120.0
@@ -525,10 +527,34 @@ def check_late_scene(client: FoxgloveClient, inputs: GraspInputs, q: Any, pose: 
     assert placed == len(scene.hand_marker_specs()) + 6, placed
 
 
+def check_late_frames(client: FoxgloveClient, inputs: GraspInputs) -> None:
+    """A late client got the hand's latched frames: /robot_description, the URDF of
+    `inputs` whose revolute joints are the hand's (joint_A..joint_D, those of
+    /joint_states) and whose fixed joints end at the fingertips, and /tf_static, those
+    fingertip frames on their upper links, L_U along them."""
+    check_channels(client, ["/robot_description", "/tf_static"])
+    assert client.channels["/robot_description"]["schemaName"] == "std_msgs/msg/String"
+    assert client.channels["/tf_static"]["schemaName"] == "tf2_msgs/msg/TFMessage"
+    (description,) = client.decoded("/robot_description")
+    assert description.data == robot_description(inputs)
+    joints = {j.get("name"): j for j in ET.fromstring(description.data).iter("joint")}
+    revolute = [name for name, j in joints.items() if j.get("type") == "revolute"]
+    assert revolute == list(JOINT_NAMES)
+    tips = [j.find("child").get("link") for j in joints.values() if j.get("type") == "fixed"]
+    assert tips == list(TIP_FRAMES)
+    (static,) = client.decoded("/tf_static")
+    frames = {
+        tr.child_frame_id: (tr.header.frame_id, tr.transform.translation.x)
+        for tr in static.transforms
+    }
+    assert frames == {"link_C_tip": ("link_C", inputs.L_U), "link_D_tip": ("link_D", inputs.L_U)}
+
+
 def test_cli_late_joiner_gets_the_last_state(clients: list[FoxgloveClient]) -> None:
     """A client that connects after the trial gets /trial_id, the frame tree of the
-    final state (/tf), /hand/markers, the final /contact/markers and /joint_limits, and
-    can place every marker; Ctrl-C then closes it with a close frame (1001)."""
+    final state (/tf), /hand/markers, the final /contact/markers and /joint_limits, the
+    hand's URDF and fingertip frames (/robot_description, /tf_static), and can place
+    every marker; Ctrl-C then closes it with a close frame (1001)."""
     argv = [sys.executable, "-c", CLI, "live", "--x", "0.05", "--y", "0.08", "--no-wait"]
     argv += ["--port", "0", "--json", "--real-time-factor", "8"]
     proc = subprocess.Popen(
@@ -541,6 +567,7 @@ def test_cli_late_joiner_gets_the_last_state(clients: list[FoxgloveClient]) -> N
         client = FoxgloveClient(first["url"])
         clients.append(client)
         scene_topics = ["/trial_id", "/tf", "/hand/markers", "/contact/markers", "/joint_limits"]
+        scene_topics += ["/robot_description", "/tf_static"]
         client.wait_until(
             lambda: all(client.got(topic) for topic in scene_topics), "the latched scene"
         )
@@ -558,6 +585,7 @@ def test_cli_late_joiner_gets_the_last_state(clients: list[FoxgloveClient]) -> N
     assert [int(m.data) for m in client.decoded("/trial_id")] == [1]
     final = trial.final
     check_late_scene(client, inputs, trial.q[-1], (final["x"], final["y"], final["theta"]))
+    check_late_frames(client, inputs)
     end_ns = 1_000_000 * (1 + trial.steps)
     for topic in scene_topics:  # each one message: the last, handed over at the newest time
         assert [t for t, _ in client.got(topic)] == [end_ns], topic
@@ -601,8 +629,8 @@ def test_sim_node_serves_a_lockstep_grasp(tmp_path: Path, clients: list[Foxglove
     """sim_node with foxglove_port (lockstep, with grasp_controller): the grasp still
     equals simulate() (outcome and every served joint state); /tf and the scene are
     served; every advertised channel carries data (/joint_commands too); a client that
-    connects after the grasp gets the latched topics and the scene, and can place every
-    marker."""
+    connects after the grasp gets the latched topics (the URDF naming the hand's joints
+    and the fingertip frames among them) and the scene, and can place every marker."""
     from ros_helpers.graph import NodeProcs, Probe, domain
 
     from gripper_sim.ros.client import GraspClient
@@ -655,6 +683,7 @@ def test_sim_node_serves_a_lockstep_grasp(tmp_path: Path, clients: list[Foxglove
         assert client.got("/joint_commands"), "the controller's commands are served"
 
         latched = ["/trial_id", "/trial/status", "/grasp/phase", "/grasp/outcome"]
+        latched += ["/robot_description", "/tf_static"]  # published before the client came
         scene_topics = ["/tf", "/hand/markers", "/contact/markers", "/joint_limits"]
         late = FoxgloveClient(f"ws://127.0.0.1:{port}", latched + scene_topics)
         clients.append(late)
@@ -667,6 +696,7 @@ def test_sim_node_serves_a_lockstep_grasp(tmp_path: Path, clients: list[Foxglove
         early_tf = {data for _, data in client.got("/tf")}
         assert late.got("/tf")[0][1] in early_tf  # a state the sim served, not a made-up one
         check_late_scene(late, GraspInputs(x_i=0.0, y_i=0.12), None, None)
+        check_late_frames(late, GraspInputs(x_i=0.0, y_i=0.12))
         assert procs.stop(sim, signal.SIGINT) == 0, procs.output(sim)
     finally:
         procs.close()
