@@ -32,7 +32,7 @@ from ..model.params import GraspInputs
 from ..protocol import messages as m
 from ..protocol import scene
 from ..protocol import ticks as live
-from ..protocol.urdf import description_cdr, robot_description, tip_static_cdr, tip_transforms
+from ..protocol.urdf import description_cdr, robot_description, tip_static_cdr
 
 __all__ = [
     "TF_STATIC_TOPIC",
@@ -64,7 +64,6 @@ class TfPublisher:
         self._node = node
         self._updating = False
         self._description = robot_description(inputs)
-        self._static_key: tuple[float, ...] | None = None
         self._latched: dict[str, bytes] = {}  # topic: the CDR bytes last published
         #: sim_node publishes the per-tick /tf bytes on this publisher.
         self.tf_publisher: Publisher = node.create_publisher(TFMessage, scene.TF_TOPIC, TF_QOS)
@@ -115,8 +114,8 @@ class TfPublisher:
         return SetParametersResult(successful=True)
 
     def new_trial(self, inputs: GraspInputs, t0: m.Stamp) -> None:
-        """A trial starts at stamp t0 with `inputs`: /tf_static for it, and a new robot
-        description when the hand's geometry, limits or drive differ."""
+        """A trial starts at stamp t0 with `inputs`: /tf_static for it (stamped t0), and a
+        new robot description when the hand's geometry, limits or drive differ."""
         description = robot_description(inputs)
         if description != self._description:
             self._updating = True
@@ -126,7 +125,6 @@ class TfPublisher:
                 self._updating = False
             self._description = description
             self._publish(scene.ROBOT_DESCRIPTION_TOPIC, description_cdr(description))
-        key = tuple(v for _, _, *pose in tip_transforms(inputs) for v in pose)
-        if key != self._static_key:
-            self._static_key = key
-            self._publish(scene.TF_STATIC_TOPIC, tip_static_cdr(inputs, t0))
+        # every trial, stamped at its start: a bag of any trial then holds it with log
+        # time = header stamp (one clock), at the cost of one small message per trial
+        self._publish(scene.TF_STATIC_TOPIC, tip_static_cdr(inputs, t0))

@@ -229,11 +229,10 @@ def test_own_bags_are_foxglove_scenes(recorded: Recorded) -> None:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_own_bags_have_one_clock(recorded: Recorded) -> None:
-    """Read with `mcap`: every stamped message's log time is its header stamp, but for a
-    latched /tf_static published at an earlier trial (handed over with its stamp)."""
+    """Read with `mcap`: every stamped message's log time is its header stamp (the
+    latched /tf_static too: sim_node stamps it anew at every trial's start)."""
     for path in recorded.paths.values():
         checked, wrong = stamp_mismatches(path)
-        wrong = [w for w in wrong if not (w[0] == "/tf_static" and w[2] < w[1])]
         assert checked > 1_000 and not wrong, wrong[:5]
 
 
@@ -242,8 +241,7 @@ def test_own_bags_have_one_clock(recorded: Recorded) -> None:
 def test_every_trial_bag_starts_with_its_hands_frames(recorded: Recorded) -> None:
     """Each trial's bag holds one /robot_description, the URDF of that trial's hand, and
     one /tf_static, its fingertips, both logged at the trial's start with the /trial_id
-    that opened the bag, also when sim_node published them at an earlier trial."""
-    published: list[int] = []
+    that opened the bag, also when sim_node published the URDF at an earlier trial."""
     for (x, y, hand), result in zip(STARTS, recorded.results, strict=True):
         inputs = GraspInputs(x_i=x, y_i=y, **hand)
         bag = recorded.bags[result.trial_id]
@@ -257,6 +255,5 @@ def test_every_trial_bag_starts_with_its_hands_frames(recorded: Recorded) -> Non
         (static,) = bag.messages["/tf_static"]
         tips = {tr.child_frame_id: tr.transform.translation.x for tr in static.transforms}
         assert tips == dict.fromkeys(TIP_FRAMES, inputs.L_U), result.trial_id
-        # stamped at the trial that published it: the new hand's own, else an earlier one
-        published.append(ns_of(static.transforms[0].header.stamp))
-        assert published[-1] == start if hand else published[-1] == published[0] < start
+        # published anew, stamped at this trial's start: one clock in every bag
+        assert ns_of(static.transforms[0].header.stamp) == start, result.trial_id
