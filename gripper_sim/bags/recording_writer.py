@@ -26,13 +26,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+from rosbags.interfaces import QosDurability
+
 from ..errors import BagError, GripperSimError
 from ..protocol.recorder_gate import Announcer
 from ..protocol.scene import TF_TOPIC, TF_TYPE
 from .loss import STATUS_NAME, LossCounter
 from .loss import STATUS_TOPIC as LOSS_TOPIC
 from .recorder_topics import STATUS_TOPIC, STATUS_TYPE, TRIAL_TOPIC, RecordedTopic, own_topic
-from .router import Message, TrialRouter
+from .router import TRIAL_KEYS, Message, TrialRouter
 from .tf_synth import SOURCE_TOPICS as TF_SOURCES
 from .tf_synth import TfSynthesizer
 from .writer import BagExistsError, BagFile, typestore
@@ -92,6 +94,7 @@ class _Bag:
     loss: LossCounter
     tf: TfSynthesizer | None = None  # parameter `tf`: /tf from this bag's states
     last_ns: int = 0  # the newest log time written
+    primed: bool = False  # split=trial: the latched copies are in (at its first message)
 
     @property
     def path(self) -> Path:
@@ -151,6 +154,9 @@ class RecordingWriter:
         self._loss = LossCounter()  # the whole session, for /diagnostics
         self._router: TrialRouter | None = None
         self._journal: _Bag | None = None  # split=trial: every message as taken
+        #: split=trial: the newest message of each latched topic that is not filed per
+        #: trial (e.g. /robot_description), repeated at the start of every trial's bag
+        self._latched: dict[str, Message] = {}
         #: The session's loss figures (bags/loss.py `values()`), refreshed now and then:
         #: for /diagnostics, read from another thread.
         self.loss_values: dict[str, str] = self._loss.values()
@@ -311,7 +317,29 @@ class RecordingWriter:
         return True
 
     def _write_routed(self, trial: int, msg: Message) -> None:
-        self._write(self._trial_bags[trial], msg)
+        bag = self._trial_bags[trial]
+        if not bag.primed:  # as a late transient-local subscriber would get them
+            bag.primed = True
+            for copy in list(self._latched.values()):
+                if copy.topic != msg.topic:
+                    self._write_raw(bag, copy.topic, msg.log_ns, copy.data)
+        self._write(bag, msg)
+        if self._repeated(msg.topic):
+            self._latched[msg.topic] = msg
+
+    def _repeated(self, name: str) -> bool:
+        """Whether `name` is latched (every publisher transient-local), unstamped (a copy
+        is logged at the trial's start: a stamped one would break log time = stamp; sim_node
+        stamps /tf_static anew per trial) and not filed by trial id: its newest message
+        starts every trial bag."""
+        topic = self._known.get(name)
+        if topic is None or not topic.recorded or topic.stamp_at is not None:
+            return False
+        if not topic.offered_qos:
+            return False
+        if name in TRIAL_KEYS or name == TRIAL_TOPIC:
+            return False
+        return all(q.durability == QosDurability.TRANSIENT_LOCAL for q in topic.offered_qos)
 
     def _close_trial(self, trial: int) -> None:
         bag = self._trial_bags.pop(trial, None)

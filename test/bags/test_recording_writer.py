@@ -233,3 +233,67 @@ def test_the_writer_announces_the_newest_stamp_it_handled_when_idle(tmp_path: Pa
     assert announced == [2 * MS]  # fewer than PROGRESS_EVERY: said once the queue is idle
     ((_, counts),) = writer.close()
     assert counts["/joint_states"] == 4
+
+
+def _latched_qos() -> Any:
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    never = QosTime(sec=0, nsec=0)
+    return Qos(
+        QosHistory.KEEP_LAST,
+        1,
+        QosReliability.RELIABLE,
+        QosDurability.TRANSIENT_LOCAL,
+        never,
+        never,
+        QosLiveliness.AUTOMATIC,
+        never,
+        False,
+    )
+
+
+def test_split_trial_repeats_a_latched_unstamped_topic_at_the_start_of_every_bag(
+    tmp_path: Path,
+) -> None:
+    """/robot_description (transient-local, no header) is published once, in trial 1; the
+    bag of trial 2 starts with it too, as a late transient-local subscriber would get it,
+    and a new one published in trial 3 replaces it from trial 3 on."""
+    string = "std_msgs/msg/String"
+    description = recorded_topic(
+        "/robot_description", string, [_latched_qos()], recorded=True, single_writer=True
+    )
+    log = Log()
+    writer = _writer(tmp_path, "trial", log)
+    writer.add_topic(description)
+    feed = Feed(writer)
+
+    def urdf(text: str) -> bytes:
+        return bytes(TS.serialize_cdr(TS.types[string](data=text), string))
+
+    for trial, first_ms in ((1, 0), (2, 3), (3, 6)):
+        feed.take(TRIAL_ID, _trial_cdr(trial))
+        feed.take(
+            TRIAL_STATUS, _status_cdr(trial_id=trial, trial_start_ns=first_ms * MS, stamp_ns=-1)
+        )
+        if trial in (1, 3):
+            feed.take(description, urdf(f"hand {trial}"))
+        for ms in range(first_ms, first_ms + 3):
+            feed.take(STATES, _state_cdr(ms))
+        feed.take(OUTCOME, _status_cdr(trial_id=trial))
+    writer.close()
+
+    def descriptions(trial: int) -> list[str]:
+        bag = tmp_path / f"run_trial{trial:04d}"
+        return [str(m.data) for _, _, _, m in read_bag_messages(bag, ["/robot_description"])]
+
+    assert descriptions(1) == ["hand 1"]
+    assert descriptions(2) == ["hand 1"]  # repeated: it was published in trial 1
+    assert descriptions(3)[-1] == "hand 3"  # its own is the newest in it
+    assert writer.exit_status == EXIT_OK and not log.lines["error"]
