@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from rosbags.interfaces import QosDurability
+from rosbags.serde import SerdeError
 
 from ..errors import BagError, GripperSimError
 from ..protocol.recorder_gate import Announcer
@@ -104,7 +105,7 @@ class _Bag:
 def _status_values(data: bytes) -> dict[str, str]:
     try:
         msg: Any = typestore().deserialize_cdr(data, STATUS_TYPE)
-    except Exception:
+    except SerdeError:  # malformed: no counts from it (the router skips it alike)
         return {}
     return {str(kv.key): str(kv.value) for kv in msg.values}
 

@@ -40,6 +40,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import (
+    InvalidHandle,
     InvalidParameterTypeException,
     InvalidParameterValueException,
     ParameterUninitializedException,
@@ -351,7 +352,7 @@ class Recorder(Node):
                             break
                         self._take_one(sub, taken[0], taken[1])
                         n += 1
-            except Exception:  # destroyed meanwhile (topics changed): the next pass skips it
+            except InvalidHandle:  # destroyed meanwhile (topics changed): the next pass skips it
                 continue
         return n
 
