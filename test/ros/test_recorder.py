@@ -33,7 +33,9 @@ REPO = Path(__file__).resolve().parents[2]
 HELPERS = Path(__file__).resolve().parents[1] / "ros_helpers"
 FAKE_SIM = HELPERS / "fake_sim.py"
 SET_PARAM = HELPERS / "set_param.py"
-TIMEOUT = 120.0  # s, for anything that waits on discovery or on a process
+#: s, for anything that waits on discovery or on a process: a bound on failure, never a
+#: wait (at 3 x the standard load fake_sim's 10 s at 1 kHz took over 120 s; graph.TIMEOUT)
+TIMEOUT = 600.0
 STATUS = "/recorder/status"  # the recorder's loss report, one at least in every bag
 
 

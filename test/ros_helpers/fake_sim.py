@@ -53,7 +53,7 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--joints", type=int, default=4, help="joints per JointState (payload)")
     p.add_argument("--extra", action="store_true", help="also publish pose and markers")
     p.add_argument("--wait-subs", type=int, default=1, help="subscriptions to wait for")
-    p.add_argument("--wait-timeout", type=float, default=60.0)
+    p.add_argument("--wait-timeout", type=float, default=300.0, help="s: failure bound")
     p.add_argument("--trial-gap", type=float, default=0.05, help="s between trials")
     p.add_argument("--status", action="store_true", help="a final /trial/status per trial")
     p.add_argument(
@@ -180,7 +180,7 @@ def _run(node: Node, args: argparse.Namespace) -> int:
             kvs = [KeyValue(key=k, value=v) for k, v in values.items()]
             status_pub.publish(DiagnosticStatus(name="fake_sim", message="ended", values=kvs))
     elapsed = time.monotonic() - t_start
-    acked = all(p.wait_for_all_acked(Duration(seconds=30)) for p in pubs.values())
+    acked = all(p.wait_for_all_acked(Duration(seconds=120)) for p in pubs.values())
     print(json.dumps({"published": counts, "acked": acked, "elapsed": elapsed}), flush=True)
     return 0
 
