@@ -11,7 +11,7 @@ stops every node with SIGINT and reads the bags:
   /trial/status) where it says so; else, for /joint_states, the ticks between the first
   and the last stamp recorded (real time: one state per tick) or between each trial's
   trial_start_ns and its last stamp_ns (lockstep); '?' where neither is known;
-- lost = published - recorded (distinct stamps for /joint_states);
+- lost = published - recorded (for /joint_states also the ticks whose stamp is in no bag);
 - reported = what the recorder's final /recorder/status of each bag says it lost.
 
 Usage: .venv/bin/python bench/bench_ros_under_load.py [--duration 60] [--grasps 6]
@@ -109,17 +109,21 @@ def analyse(bags: list[Path], mode: str) -> dict[str, dict[str, Any]]:
         pub: int | None = published.get(topic)
         rec = recorded.get(topic, 0)
         if topic == "/joint_states":
-            rec_distinct = len(stamps)
-            if pub is None and stamps:
-                if mode == "realtime":
-                    pub = (max(stamps) - min(stamps)) // DT_NS + 1
-                else:
-                    want: set[int] = set()
-                    for first, last in spans.values():
-                        want.update(range(first, last + 1, DT_NS))
-                    pub = len(want)
-                    rec_distinct = len(stamps & want)
-            lost = None if pub is None else pub - rec_distinct
+            # ticks: every stamp the sim's trials span (real time: first to last); a state
+            # republished while unanswered (lockstep, same stamp) counts once as a tick and
+            # once more as a publication, so lost = the larger of missing ticks and
+            # missing publications
+            want: set[int] = set()
+            for first, last in spans.values():
+                want.update(range(first, last + 1, DT_NS))
+            if mode == "realtime" and pub is None and stamps:  # no counts: first to last
+                want.update(range(min(stamps), max(stamps) + 1, DT_NS))
+            missing_ticks = len(want - stamps)
+            if pub is None:
+                pub = len(want) if want else None
+                lost = missing_ticks if want else None
+            else:
+                lost = max(pub - rec, missing_ticks)
         else:
             lost = None if pub is None else pub - rec
         out[topic] = {
