@@ -5,7 +5,7 @@
 on loopback, both loading one params file written from `inputs`; the trial bags
 (`sweep_trial<NNNN>` in `bags`) are written by sim_node itself (`recording="sim"`, its
 `record_output`: lossless however fast lockstep runs) or by the recorder node
-(`recording="node"`, `split:=trial`), which can lose messages when lockstep outruns it.
+(`recording="node"`, `split:=trial`), which lockstep waits for (protocol/recorder_gate.py).
 It then runs every non-interfering start of the SGR grid (`grid_starts`; starts whose
 disk overlaps the hand are skipped, as `compute_sgr` counts them) with
 `GraspClient.grasp_at`, waits until the bags' writer reports every outcome recorded (its
@@ -449,6 +449,13 @@ def _check_trial(where: str, result: Any, expected: int, latest: int) -> None:
         )
 
 
+def _key_values(msg: Any) -> Iterator[tuple[str, str]]:
+    """(key, value) of every status of a /diagnostics DiagnosticArray."""
+    for status in msg.status:
+        for kv in status.values:
+            yield str(kv.key), str(kv.value)
+
+
 def _wait_for_outcomes(
     node: Any, executor: Any, children: _Children, n: int, timeout: float, writer: str
 ) -> None:
@@ -463,10 +470,9 @@ def _wait_for_outcomes(
     seen = [0]
 
     def heard(msg: Any) -> None:
-        for status in msg.status:
-            for kv in status.values:
-                if kv.key == key:
-                    seen[0] = max(seen[0], int(kv.value))
+        for name, value in _key_values(msg):
+            if name == key and value.isdigit():
+                seen[0] = max(seen[0], int(value))
 
     sub = node.create_subscription(DiagnosticArray, DIAGNOSTICS, heard, 10)
     try:
@@ -496,10 +502,9 @@ def _wait_for_graph(
     gated = [writer != "recorder"]
 
     def heard(msg: Any) -> None:
-        for status in msg.status:
-            for kv in status.values:
-                if kv.key == "recorders" and "/recorder" in kv.value.split(","):
-                    gated[0] = True
+        for name, value in _key_values(msg):
+            if name == "recorders" and "/recorder" in value.split(","):
+                gated[0] = True
 
     sub = node.create_subscription(DiagnosticArray, DIAGNOSTICS, heard, 10)
 
