@@ -30,6 +30,7 @@ from rosbags.interfaces import QosDurability
 from rosbags.serde import SerdeError
 
 from ..errors import BagError, GripperSimError
+from ..protocol import ticks as live
 from ..protocol.recorder_gate import Announcer
 from ..protocol.scene import TF_TOPIC, TF_TYPE
 from .loss import STATUS_NAME, LossCounter
@@ -331,15 +332,15 @@ class RecordingWriter:
     def _repeated(self, name: str) -> bool:
         """Whether `name` is latched (every publisher transient-local), unstamped (a copy
         is logged at the trial's start: a stamped one would break log time = stamp; sim_node
-        stamps /tf_static anew per trial) and not filed by trial id: its newest message
-        starts every trial bag."""
+        stamps /tf_static anew per trial) and not of one trial (filed by trial id, or one
+        of the sim's per-trial topics): its newest message starts every trial bag."""
         topic = self._known.get(name)
         if topic is None or not topic.recorded or topic.stamp_at is not None:
             return False
         if not topic.offered_qos:
             return False
-        if name in TRIAL_KEYS or name == TRIAL_TOPIC:
-            return False
+        if name in TRIAL_KEYS or name == TRIAL_TOPIC or name in live.TRIAL_TOPICS:
+            return False  # of one trial (e.g. the sim's transient-local /contact/state)
         return all(q.durability == QosDurability.TRANSIENT_LOCAL for q in topic.offered_qos)
 
     def _close_trial(self, trial: int) -> None:

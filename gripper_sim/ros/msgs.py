@@ -13,6 +13,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 __all__ = [
     "DATA_QOS",
+    "STREAM_QOS",
     "latched_qos",
     "matching_qos",
     "message_class",
@@ -62,10 +63,14 @@ def message_class(msgtype: str) -> Any:
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
-#: /clock: per tick like the data (a reliable KEEP_LAST writer drops what a lagging reader
-#: has not acknowledged once `depth` newer samples exist, so depth 1 lost clocks even in
-#: lockstep), and transient-local so that a late joiner gets the newest sim time.
-CLOCK_QOS = latched_qos(DATA_QOS.depth)
+#: sim_node's per-trial streams (/clock, /joint_states, /object/*, /contact/*,
+#: /joint_limits): reliable KEEP_LAST like the data (a reliable KEEP_LAST writer drops what
+#: a lagging reader has not acknowledged once `depth` newer samples exist, so depth 1 lost
+#: clocks even in lockstep), and transient-local, so that a subscriber that matches late
+#: (a recorder discovers each topic on its own, after the sim's first messages on it may
+#: have gone) still gets the writer's last `depth` messages; a volatile subscriber matches
+#: too and gets only new ones.
+STREAM_QOS = latched_qos(DATA_QOS.depth)
 
 
 def stamp(ns: int) -> Time:

@@ -11,8 +11,10 @@ from ..bags.writer import to_bag_qos
 from ..errors import BagError, InputError
 from ..live.server import LiveView, open_live_view
 from ..protocol import messages as m
+from ..protocol import scene
 from ..protocol import ticks as live
 from . import msgs as rm
+from .tf_publisher import TF_QOS
 
 __all__ = ["RECORDED_QOS", "Sink", "SimSinks"]
 
@@ -20,9 +22,11 @@ __all__ = ["RECORDED_QOS", "Sink", "SimSinks"]
 RECORDED_QOS = {
     topic: rm.latched_qos(10 if topic in (m.TRIAL_STATUS, m.GRASP_PHASE, m.GRASP_OUTCOME) else 1)
     if topic in live.LATCHED_TOPICS
-    else rm.CLOCK_QOS
-    if topic == m.CLOCK
-    else rm.DATA_QOS
+    else rm.DATA_QOS  # grasp_controller's
+    if topic == m.JOINT_COMMANDS
+    else TF_QOS
+    if topic == scene.TF_TOPIC
+    else rm.STREAM_QOS
     for topic in live.TYPES
 }
 

@@ -29,10 +29,10 @@ from .tf_publisher import TfPublisher
 
 __all__ = ["PER_TRIAL_TOPICS", "BAD_COMMAND", "SimStreams", "parse_command", "warm_up"]
 
-#: Every topic sim_node publishes per trial, with its message type and QoS (None: DATA_QOS).
+#: Every topic sim_node publishes per trial, with its message type and QoS (None: STREAM_QOS).
 _STREAMS: tuple[tuple[str, Any, Any], ...] = (
     (m.JOINT_STATES, JointState, None),
-    (m.CLOCK, Clock, rm.CLOCK_QOS),  # late joiners read the current sim time
+    (m.CLOCK, Clock, None),  # late joiners read the current sim time
     (m.OBJECT_POSE, PoseStamped, None),
     (m.OBJECT_TWIST, TwistStamped, None),
     (m.CONTACT_STATE, UInt8, None),
@@ -88,7 +88,7 @@ class SimStreams:
 
     def __init__(self, node: Node, sinks: SimSinks, publish_every: int) -> None:
         self._pubs = {
-            topic: node.create_publisher(kind, topic, rm.DATA_QOS if qos is None else qos)
+            topic: node.create_publisher(kind, topic, rm.STREAM_QOS if qos is None else qos)
             for topic, kind, qos in _STREAMS
         }
         #: /tf, /tf_static and /robot_description (set by sim_node); /tf is built only

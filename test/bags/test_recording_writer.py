@@ -264,15 +264,22 @@ def test_split_trial_repeats_a_latched_unstamped_topic_at_the_start_of_every_bag
 ) -> None:
     """/robot_description (transient-local, no header) is published once, in trial 1; the
     bag of trial 2 starts with it too, as a late transient-local subscriber would get it,
-    and a new one published in trial 3 replaces it from trial 3 on."""
+    and a new one published in trial 3 replaces it from trial 3 on. The sim's
+    /contact/state is transient-local and unstamped too, but each of its messages is of
+    one trial: never repeated."""
     string = "std_msgs/msg/String"
     description = recorded_topic(
         "/robot_description", string, [_latched_qos()], recorded=True, single_writer=True
     )
+    contact = recorded_topic(
+        "/contact/state", "std_msgs/msg/UInt8", [_latched_qos()], recorded=True, single_writer=True
+    )
     log = Log()
     writer = _writer(tmp_path, "trial", log)
     writer.add_topic(description)
+    writer.add_topic(contact)
     feed = Feed(writer)
+    mask = bytes(TS.serialize_cdr(TS.types["std_msgs/msg/UInt8"](data=3), "std_msgs/msg/UInt8"))
 
     def urdf(text: str) -> bytes:
         return bytes(TS.serialize_cdr(TS.types[string](data=text), string))
@@ -286,6 +293,8 @@ def test_split_trial_repeats_a_latched_unstamped_topic_at_the_start_of_every_bag
             feed.take(description, urdf(f"hand {trial}"))
         for ms in range(first_ms, first_ms + 3):
             feed.take(STATES, _state_cdr(ms))
+            if trial == 1:
+                feed.take(contact, mask)
         feed.take(OUTCOME, _status_cdr(trial_id=trial))
     writer.close()
 
@@ -296,4 +305,6 @@ def test_split_trial_repeats_a_latched_unstamped_topic_at_the_start_of_every_bag
     assert descriptions(1) == ["hand 1"]
     assert descriptions(2) == ["hand 1"]  # repeated: it was published in trial 1
     assert descriptions(3)[-1] == "hand 3"  # its own is the newest in it
+    for trial, n in ((1, 3), (2, 0), (3, 0)):
+        assert bag_topic_counts(tmp_path / f"run_trial{trial:04d}").get("/contact/state", 0) == n
     assert writer.exit_status == EXIT_OK and not log.lines["error"]

@@ -201,7 +201,10 @@ def test_lockstep_trials_through_the_nodes_land_in_their_own_bags(
 
     for trial, messages in content.items():  # lossless, and the bag says so
         reports = [_values(m) for t, _, _, m in messages if t == "/recorder/status"]
-        assert reports and reports[-1]["complete"] == "true", (trial, reports[-1:])
+        assert reports, f"bag of trial {trial} has no /recorder/status"
+        lost = {k: v for k, v in reports[-1].items() if k.startswith("lost") and v != "0"}
+        counts = {k: v for k, v in reports[-1].items() if not k.startswith("lost")}
+        assert reports[-1]["complete"] == "true", (trial, lost, counts)
     checked = 0
     for trial, messages in content.items():
         wrong = [
