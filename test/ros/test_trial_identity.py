@@ -185,16 +185,19 @@ def test_counts_in_the_final_status_equal_what_was_published(graph: Graph) -> No
 
 
 def test_diagnostics_in_sim_time_and_clock_for_late_joiners(graph: Graph) -> None:
+    """A late transient-local joiner of /clock gets the writer's history up to the newest
+    sim time (the sim is idle: the probe's own reader ends on the same clock, whenever it
+    has taken it), and /diagnostics are stamped in sim time, never past it."""
     probe = graph.probe
     probe.spin_until(lambda: len(probe.messages[m.DIAGNOSTICS]) >= 2, TIMEOUT, "/diagnostics")
-    last_clock = max(graph.stamps(m.CLOCK))
-    for msg in probe.messages[m.DIAGNOSTICS]:
-        assert nanoseconds(msg.header.stamp) <= last_clock  # sim time, not wall time
     late: list[Clock] = []
     probe.node.create_subscription(Clock, m.CLOCK, late.append, latched_qos(1))
-    probe.spin_until(  # its history up to the newest (the sim is idle: nothing newer)
-        lambda: bool(late) and nanoseconds(late[-1].clock) == last_clock,
+    probe.spin_until(
+        lambda: bool(late) and nanoseconds(late[-1].clock) == max(graph.stamps(m.CLOCK)),
         TIMEOUT,
-        "/clock for a late joiner",
+        "/clock for a late joiner, and the probe's own /clock, at the same newest time",
     )
+    last_clock = max(graph.stamps(m.CLOCK))
     assert all(nanoseconds(c.clock) <= last_clock for c in late)
+    for msg in probe.messages[m.DIAGNOSTICS]:
+        assert nanoseconds(msg.header.stamp) <= last_clock  # sim time, not wall time
