@@ -245,6 +245,15 @@ def make_executor(kind: str) -> Executor:
     return SingleThreadedExecutor()
 
 
+def _forget_interrupt() -> None:
+    """Clear CPython's mark of an unhandled KeyboardInterrupt. A KeyboardInterrupt that
+    leaves code run by exec() (scipy's lazy imports are, during a node's warm-up) is marked
+    unhandled even when run_nodes catches it, and a `python -m` process then kills itself
+    with SIGINT at exit (status -2) whatever run_nodes returned. Each run of code by exec()
+    clears the mark first, so an empty one does."""
+    exec("")
+
+
 def _spin(
     ex: Executor, nodes: Sequence[Node], stop: threading.Event, failure: list[BaseException]
 ) -> None:
@@ -312,7 +321,8 @@ def run_nodes(
                 logger.fatal(f"a callback raised {failure[0]!r}")
                 status = EXIT_ERROR
         except KeyboardInterrupt:
-            pass
+            if stop.aborted_build:
+                logger.info("start-up aborted by a signal")
         except InputError as exc:
             logger.fatal(f"invalid parameter {exc.field} = {exc.value!r}: {exc.allowed}")
             status = EXIT_BAD_INPUT
@@ -331,6 +341,8 @@ def run_nodes(
             logger.info("start-up aborted by a signal")
         finally:
             stop.graceful = True
+            if stop.aborted_build:
+                _forget_interrupt()
             for node in reversed(nodes):
                 close = getattr(node, "close", None)
                 if close is not None:
