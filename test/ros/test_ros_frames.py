@@ -54,7 +54,11 @@ def closed(graph: Graph) -> Closed:
     ended = graph.wait_status(int(status["trial_id"]), "ended")
     end_ns = int(ended["stamp_ns"])
 
-    def last_frames_in() -> bool:  # /tf of the last state: two messages, maybe in flight
+    def last_frames_in() -> bool:
+        """/tf and /joint_states of the last state are in (each topic arrives in order,
+        but the two apart: either can still be in flight when the other is taken)."""
+        if end_ns not in _states_by_stamp(graph):
+            return False
         frames = {
             tf.child_frame_id
             for msg in graph.probe.decoded("/tf")
@@ -63,7 +67,7 @@ def closed(graph: Graph) -> Closed:
         }
         return frames == set(scene.FRAME_PARENTS)
 
-    graph.probe.spin_until(last_frames_in, TIMEOUT, "/tf of the trial's last state")
+    graph.probe.spin_until(last_frames_in, TIMEOUT, "/tf and /joint_states of the last state")
     return Closed(status, inputs_from_values(status), end_ns)
 
 
