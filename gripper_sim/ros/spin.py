@@ -36,6 +36,7 @@ from rclpy.context import Context
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -287,7 +288,7 @@ def run_nodes(
             args=list(args) if args is not None else None,
             signal_handler_options=SignalHandlerOptions.NO,
         )
-    except Exception as exc:  # malformed --ros-args: rcl says why
+    except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as exc:  # bad --ros-args: rcl says why
         print(f"{name}: error: {' '.join(str(exc).split())}", flush=True)
         return EXIT_BAD_INPUT
     nodes: list[Node] = []

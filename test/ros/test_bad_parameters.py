@@ -75,6 +75,22 @@ def test_unknown_parameter_on_the_command_line(procs: NodeProcs) -> None:
     assert "invalid parameter t_mx = 5.0" in line and "did you mean t_max?" in line, line
 
 
+@pytest.mark.parametrize(
+    ("ros_args", "reason"),
+    [(["--foo"], "--foo"), (["-p"], "trailing -p"), (["-p", "L_L:=[1,"], "L_L")],
+)
+def test_malformed_ros_arguments_end_the_start_up(
+    procs: NodeProcs, ros_args: list[str], reason: str
+) -> None:
+    """rcl refuses them in rclpy.init: exit 2 and rcl's reason on one line, no traceback."""
+    proc = procs.start("grasp_controller", _node("grasp_controller", *ros_args))
+    status = procs.wait(proc)
+    out = procs.output(proc)
+    assert status == 2 and "Traceback" not in out, out
+    (line,) = [ln for ln in out.splitlines() if ln.startswith("grasp_controller: error: ")]
+    assert reason in line, line
+
+
 def test_recorder_refuses_an_output_that_is_a_bag(procs: NodeProcs, tmp_path: Path) -> None:
     bag = tmp_path / "old_bag"
     bag.mkdir()
