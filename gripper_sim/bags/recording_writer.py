@@ -339,7 +339,7 @@ class RecordingWriter:
             return False
         if not topic.offered_qos:
             return False
-        if name in TRIAL_KEYS or name == TRIAL_TOPIC or name in live.TRIAL_TOPICS:
+        if name in TRIAL_KEYS or name in live.ONE_TRIAL_TOPICS:
             return False  # of one trial (e.g. the sim's transient-local /contact/state)
         return all(q.durability == QosDurability.TRANSIENT_LOCAL for q in topic.offered_qos)
 

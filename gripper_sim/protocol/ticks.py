@@ -32,7 +32,7 @@ __all__ = [
     "LATCHED_TOPICS",
     "LIVE_LATCHED",
     "FRAME_TOPICS",
-    "TRIAL_TOPICS",
+    "ONE_TRIAL_TOPICS",
     "tick_messages",
     "trial_messages",
     "frame_messages",
@@ -79,7 +79,7 @@ TYPES: dict[str, str] = {
 #: The hand's latched frames: they hold until the hand changes, across trials.
 FRAME_TOPICS: tuple[str, ...] = (scene.ROBOT_DESCRIPTION_TOPIC, scene.TF_STATIC_TOPIC)
 #: The topics whose every message is of one trial: all of TYPES but the hand's frames.
-TRIAL_TOPICS: frozenset[str] = frozenset(TYPES) - frozenset(FRAME_TOPICS)
+ONE_TRIAL_TOPICS: frozenset[str] = frozenset(TYPES) - frozenset(FRAME_TOPICS)
 #: Transient-local in ROS: their last message is sent again to a client that subscribes.
 LATCHED_TOPICS: tuple[str, ...] = (
     *FRAME_TOPICS,

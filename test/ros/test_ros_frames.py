@@ -16,8 +16,10 @@ from typing import Any
 import numpy as np
 import pytest
 from rcl_interfaces.srv import GetParameters
+from rclpy.serialization import deserialize_message
 from ros_helpers.graph import REPO, TIMEOUT, domain
 from ros_helpers.interfaces_graph import CTL, SIM, Graph, lockstep_graph
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from gripper_sim.core.geometry import SEG_BX, SEG_BY, body_segments
@@ -57,7 +59,11 @@ def closed(graph: Graph) -> Closed:
     def last_frames_in() -> bool:
         """/tf and /joint_states of the last state are in (each topic arrives in order,
         but the two apart: either can still be in flight when the other is taken)."""
-        if end_ns not in _states_by_stamp(graph):
+        states = graph.probe.raw.get("/joint_states", [])
+        if (
+            not states
+            or nanoseconds(deserialize_message(states[-1], JointState).header.stamp) < end_ns
+        ):
             return False
         frames = {
             tf.child_frame_id
